@@ -2,8 +2,11 @@
 //! Jacobi, Gauss–Seidel and iterative coupling as the macro step shrinks, each run's indices,
 //! iteration counts and wall time printed as a Markdown table.
 //!
-//! `cargo run --release -p safety --example coupling_study [STOP_S] [SYSTEM.json]`
-//! (needs `cargo xtask package` first; default stop 2.5 s: the car enters and crosses span 1).
+//! `cargo run --release -p safety --example coupling_study -- [--rigid-deck] [--cases 1,4]
+//! [STOP_S] [SYSTEM.json]` (needs `cargo xtask package` first; default stop 2.5 s: the car enters
+//! and crosses span 1). `--rigid-deck` runs `examples/rigid_deck_8ms_80kmh.json` instead (the
+//! same system with the bridge swapped for rigid ground: the vehicle–track part alone);
+//! `--cases` keeps only the listed rows of the case table (1-based, in the order printed).
 
 use cosim::master::AccelerationKind;
 use cosim::system::{Overrides, System, parse};
@@ -12,18 +15,47 @@ use safety::results::Table;
 use std::path::PathBuf;
 
 fn main() -> anyhow::Result<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut rigid_deck = false;
+    let mut only: Option<Vec<usize>> = None;
+    let mut args: Vec<String> = Vec::new();
+    let mut it = std::env::args().skip(1);
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--rigid-deck" => rigid_deck = true,
+            "--cases" => {
+                let list = it
+                    .next()
+                    .ok_or_else(|| anyhow::anyhow!("--cases needs a list"))?;
+                only = Some(
+                    list.split(',')
+                        .map(|s| s.trim().parse())
+                        .collect::<Result<_, _>>()?,
+                );
+            }
+            _ => args.push(a),
+        }
+    }
     let stop: f64 = args.first().map(|s| s.parse()).transpose()?.unwrap_or(2.5);
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .parent()
         .unwrap()
         .to_path_buf();
+    let default = if rigid_deck {
+        "examples/rigid_deck_8ms_80kmh.json"
+    } else {
+        "examples/high_pier_8ms_80kmh.json"
+    };
     let file = args
         .get(1)
         .map(PathBuf::from)
-        .unwrap_or_else(|| root.join("examples/high_pier_8ms_80kmh.json"));
+        .unwrap_or_else(|| root.join(default));
     let base = parse(&file, &std::fs::read_to_string(&file)?)?;
-    let out = root.join("target/coupling_study");
+    // Separate folders, so the rigid-deck rows do not overwrite the viaduct's CSVs.
+    let out = root.join(if rigid_deck {
+        "target/coupling_study/rigid_deck"
+    } else {
+        "target/coupling_study"
+    });
     std::fs::create_dir_all(&out)?;
     let keys = [
         "sperling_lateral",
@@ -48,7 +80,10 @@ fn main() -> anyhow::Result<()> {
         ("iterative", Some(AccelerationKind::IqnIls), 1.25e-4),
         ("iterative", Some(AccelerationKind::Aitken), 5e-4),
     ];
-    for (alg, acc, h) in cases {
+    for (n, (alg, acc, h)) in cases.into_iter().enumerate() {
+        if only.as_ref().is_some_and(|o| !o.contains(&(n + 1))) {
+            continue;
+        }
         let mut spec = base.clone();
         spec.master.algorithm = serde_json::from_value(serde_json::json!(alg))?;
         if let (Some(acc), Some(it)) = (acc, spec.master.iteration.as_mut()) {

@@ -19,6 +19,8 @@ pub const FMUS: &[(&str, bool)] = &[
     ("wind", true),
     ("track", true),
     ("vehicle", false),
+    // Rigid ground with the bridge's ports: the same layout, so the port lists match.
+    ("rigid_deck", true),
 ];
 
 /// Builds every FMU in release mode and packages it; returns the `.fmu` paths.
