@@ -10,6 +10,8 @@
 //! - [`system`]: the JSON system description and building a master from it;
 //! - [`output`]: streaming CSV results and the sidecar JSON;
 //! - [`run`]: running a loaded system to its stop time;
+//! - [`inprocess`]: an `fmi2` model driven in-process with its FMU's semantics, to show that
+//!   the C ABI changes nothing and to debug models without `dlopen`;
 //! - [`testing`]: in-process reference units and the two-mass closed form, for tests and benches.
 //!
 //! The master knows nothing about the models it couples: any FMI 2.0 CS FMU runs.
@@ -18,6 +20,7 @@ pub mod accel;
 pub mod archive;
 pub mod fmi;
 pub mod fmu;
+pub mod inprocess;
 pub mod master;
 pub mod model_description;
 pub mod output;

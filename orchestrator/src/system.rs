@@ -696,21 +696,63 @@ impl System {
 
     /// Instantiates every FMU, sets the parameters and builds the master (not yet initialized).
     pub fn instantiate(&self) -> Result<Master> {
-        let mut slaves: Vec<Box<dyn Slave>> = Vec::new();
-        for (i, name) in self.instances.iter().enumerate() {
-            let fmu = &self.fmus[i];
-            let mut inst = fmu.instantiate(name)?;
-            for (pname, value) in &self.spec.fmus[name].parameters {
+        self.instantiate_with(|_, _, _| Ok(None))
+    }
+
+    /// The parameters of instance `unit` as [`System::instantiate`] sets them: one per entry of
+    /// the JSON's `parameters` (sorted by name), converted to the type its variable has in the
+    /// FMU's model description.
+    pub fn parameters(&self, unit: usize) -> Result<Vec<ParameterSetting>> {
+        let name = &self.instances[unit];
+        let fmu = &self.fmus[unit];
+        self.spec.fmus[name]
+            .parameters
+            .iter()
+            .map(|(pname, value)| {
                 let v = fmu
                     .md
                     .variable(pname)
                     .ok_or_else(|| anyhow!("{name}: no variable {pname}"))?;
-                let vr = [v.value_reference];
-                match convert(v, value)? {
-                    Converted::Real(x) => inst.set_real(&vr, &[x])?,
-                    Converted::Integer(x) => inst.set_integer(&vr, &[x])?,
-                    Converted::Bool(x) => inst.set_boolean(&vr, &[x])?,
-                    Converted::String(x) => inst.set_string(&vr, &[x.as_str()])?,
+                Ok(ParameterSetting {
+                    name: pname.clone(),
+                    value_reference: v.value_reference,
+                    value: convert(v, value)?,
+                })
+            })
+            .collect()
+    }
+
+    /// As [`System::instantiate`], with some instances replaced: `replace(name, fmu,
+    /// parameters)` is asked for each instance in order and may return its own [`Slave`] (e.g.
+    /// a [`crate::inprocess::InProcess`] twin of the FMU) with `parameters` already applied;
+    /// `None` instantiates the FMU as usual. Connections, recorded variables, order and
+    /// settings are the system's, so a replacement must have the FMU's value references.
+    pub fn instantiate_with(
+        &self,
+        mut replace: impl FnMut(&str, &Fmu, &[ParameterSetting]) -> Result<Option<Box<dyn Slave>>>,
+    ) -> Result<Master> {
+        let mut slaves: Vec<Box<dyn Slave>> = Vec::new();
+        for (i, name) in self.instances.iter().enumerate() {
+            let fmu = &self.fmus[i];
+            let parameters = self.parameters(i)?;
+            if let Some(slave) = replace(name, fmu, &parameters)? {
+                if slave.name() != name {
+                    bail!(
+                        "the replacement of instance {name} is called {}",
+                        slave.name()
+                    );
+                }
+                slaves.push(slave);
+                continue;
+            }
+            let mut inst = fmu.instantiate(name)?;
+            for p in &parameters {
+                let vr = [p.value_reference];
+                match &p.value {
+                    TypedValue::Real(x) => inst.set_real(&vr, &[*x])?,
+                    TypedValue::Integer(x) => inst.set_integer(&vr, &[*x])?,
+                    TypedValue::Boolean(x) => inst.set_boolean(&vr, &[*x])?,
+                    TypedValue::String(x) => inst.set_string(&vr, &[x.as_str()])?,
                 }
             }
             slaves.push(Box::new(inst));
@@ -769,24 +811,42 @@ fn check_settable(v: &ScalarVariable) -> Result<()> {
     }
 }
 
-enum Converted {
+/// A parameter value converted to the type of its variable in the model description.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TypedValue {
+    /// Real.
     Real(f64),
+    /// Integer or Enumeration.
     Integer(i32),
-    Bool(bool),
+    /// Boolean.
+    Boolean(bool),
+    /// String.
     String(String),
 }
 
-fn convert(v: &ScalarVariable, value: &ParamValue) -> Result<Converted> {
+/// One parameter as [`System::instantiate`] sets it, after `fmi2Instantiate` and before
+/// `fmi2SetupExperiment`, one set call per parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParameterSetting {
+    /// Variable name.
+    pub name: String,
+    /// Its value reference in the FMU.
+    pub value_reference: u32,
+    /// The value (units of the variable).
+    pub value: TypedValue,
+}
+
+fn convert(v: &ScalarVariable, value: &ParamValue) -> Result<TypedValue> {
     Ok(match (v.base_type, value) {
-        (BaseType::Real, ParamValue::Number(x)) => Converted::Real(*x),
+        (BaseType::Real, ParamValue::Number(x)) => TypedValue::Real(*x),
         (BaseType::Integer | BaseType::Enumeration, ParamValue::Number(x)) => {
             if x.fract() != 0.0 || x.abs() > i32::MAX as f64 {
                 bail!("{} is an Integer; {x} is not a 32-bit integer", v.name);
             }
-            Converted::Integer(*x as i32)
+            TypedValue::Integer(*x as i32)
         }
-        (BaseType::Boolean, ParamValue::Bool(b)) => Converted::Bool(*b),
-        (BaseType::String, ParamValue::String(s)) => Converted::String(s.clone()),
+        (BaseType::Boolean, ParamValue::Bool(b)) => TypedValue::Boolean(*b),
+        (BaseType::String, ParamValue::String(s)) => TypedValue::String(s.clone()),
         (t, other) => bail!(
             "{} is of type {t:?}; the value {other:?} does not fit",
             v.name

@@ -63,10 +63,15 @@ impl Values {
     pub fn real_at(&self, vr: Vr, tau: f64) -> f64 {
         self.real[vr as usize] + self.der[vr as usize] * tau
     }
-    pub(crate) fn set_der(&mut self, vr: Vr, d: f64) {
+    /// Sets the time derivative of Real input `vr` for the coming step, as
+    /// `fmi2SetRealInputDerivatives` does (public for hosts that drive a model in-process,
+    /// e.g. `cosim::inprocess`).
+    pub fn set_der(&mut self, vr: Vr, d: f64) {
         self.der[vr as usize] = d;
     }
-    pub(crate) fn clear_derivatives(&mut self) {
+    /// Clears every input derivative, as the layer does after each successful step (public for
+    /// in-process hosts).
+    pub fn clear_derivatives(&mut self) {
         self.der.iter_mut().for_each(|d| *d = 0.0);
     }
     /// Integer value of `vr`.
@@ -133,7 +138,29 @@ pub struct Context<'a> {
     pub(crate) sink: &'a mut dyn FnMut(Level, &str),
 }
 
-impl Context<'_> {
+impl<'a> Context<'a> {
+    /// A context for driving a model in-process, without the C ABI (e.g. `cosim::inprocess`);
+    /// `sink` receives every message the model logs (no filtering).
+    pub fn new(
+        instance_name: &'a str,
+        resources: Option<&'a Path>,
+        start_time: f64,
+        stop_time: Option<f64>,
+        tolerance: Option<f64>,
+        table: &'a VariableTable,
+        sink: &'a mut dyn FnMut(Level, &str),
+    ) -> Self {
+        Context {
+            instance_name,
+            resources,
+            start_time,
+            stop_time,
+            tolerance,
+            table,
+            sink,
+        }
+    }
+
     /// Sends a message to the host's logger (subject to `fmi2SetDebugLogging`).
     pub fn log(&mut self, level: Level, msg: &str) {
         (self.sink)(level, msg)
