@@ -437,7 +437,7 @@ impl Car {
             let dzw = (z - row.z0) + c.a * dphi0;
             let dyw = c.r * dphi0;
             let dyr = rl.y - ybar;
-            let dzr = rl.z + c.e * rl.roll;
+            let dzr = rl.z;
             let pen = sg * (dyw - dyr) * sd - (dzw - dzr) * cd;
             let n = if pen > 0.0 {
                 (pen / self.p.hertz_g).powf(1.5)
@@ -457,7 +457,7 @@ impl Car {
                 // contact (wheelset spin V/r₀ + β̇, yaw ψ turns part of it sideways).
                 let sx = dx + vel * (1.0 - c.r / r0e) - c.r * dbeta - c.a * dpsi;
                 let sy = dy + c.r * dphi - vel * psi * c.r / r0e - rl.vy;
-                let sz = dz + c.a * dphi - rl.vz - c.e * rl.vroll;
+                let sz = dz + c.a * dphi - rl.vz;
                 let xi_x = sx / vel;
                 let xi_y = (sy * tan[1] + sz * tan[2]) / vel;
                 let xi_sp = (-sg * sd * (self.omega + dbeta) + cd * dpsi) / vel;

@@ -811,3 +811,25 @@ fn contact_forces_are_continuous_across_the_contact_point_jump() {
         }
     }
 }
+
+/// The rail `z` and `vz` inputs are the rail head at the contact point, the rail's roll
+/// already in them (z = z_r + e φ; the track FMU's convention, docs/track.md): adding e·φ here
+/// again counted the roll twice, a lever 2e against the track's e in its moment −(P e + Q h_r),
+/// so the coupling did work it should not. The contact forces must not change with the roll
+/// inputs alone.
+#[test]
+fn rail_roll_enters_only_through_the_head_position() {
+    let mut s = sim(VehicleParams::b_type(), 22.222);
+    let inp = irregular_rails(1.0);
+    s.equilibrium(&inp).unwrap();
+    let (q, v) = (s.q.clone(), s.v.clone());
+    let mut rolled = inp.clone();
+    for r in rolled.rail.iter_mut().flatten() {
+        r.roll += 0.003;
+        r.vroll += 0.5;
+    }
+    let (mut a, mut b) = (vec![0.0; NDOF], vec![0.0; NDOF]);
+    s.car.accel(&q, &v, &inp, &mut a);
+    s.car.accel(&q, &v, &rolled, &mut b);
+    assert_eq!(a, b, "the rail roll inputs changed the contact forces");
+}
