@@ -279,6 +279,10 @@ pub struct Statistics {
     pub not_converged: u64,
     /// Largest final residual norm seen in a non-converged step.
     pub worst_residual: f64,
+    /// Start time (s) of the trailing run of non-converged steps: None while the latest step
+    /// converged. When a run stops, the results before this time come from converged steps
+    /// and those after it do not; a caller that keeps the rows of a stopped run can cut there.
+    pub unconverged_since: Option<f64>,
     /// Rounds needed to resolve the initial coupling (output reads of every unit).
     pub init_rounds: usize,
     /// Largest final residual ‖x̃ − x‖₂ of a unit's input block after initialization.
@@ -887,10 +891,12 @@ impl Master {
             k += 1;
             let (ok, worst) = self.converged();
             if ok {
+                self.stats.unconverged_since = None;
                 break;
             }
             if k >= max {
                 self.stats.not_converged += 1;
+                self.stats.unconverged_since.get_or_insert(t);
                 self.stats.worst_residual = self.stats.worst_residual.max(worst);
                 let msg = format!(
                     "step at t = {t} s did not converge in {max} iterations: residual {worst:e}"

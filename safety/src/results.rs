@@ -44,6 +44,15 @@ impl Table {
         })
     }
 
+    /// Drops the rows after time `t` (s).
+    pub fn truncate_after(&mut self, t: f64) {
+        let n = self.time.iter().take_while(|&&x| x <= t).count();
+        self.time.truncate(n);
+        for c in self.columns.values_mut() {
+            c.truncate(n);
+        }
+    }
+
     /// Sample spacing, s, checked to be uniform within 1e-6 relative.
     pub fn dt(&self) -> Result<f64, String> {
         if self.time.len() < 2 {

@@ -132,6 +132,28 @@ pub struct SweepSpec {
     /// Parallel cases (default: the number of cores).
     #[serde(default)]
     pub jobs: Option<usize>,
+    /// How much of a stopped run's history before its first non-converged step is dropped as
+    /// the run-up to the stop, s (default [`DEFAULT_STOP_MARGIN`]).
+    #[serde(default)]
+    pub stop_margin: Option<f64>,
+}
+
+/// Default of [`SweepSpec::stop_margin`], s. Measured on the high-pier 80 km/h runs that stop
+/// (docs/sweep.md): the first unphysical contact forces (a windward wheel's Q flipping by
+/// ±100 kN between samples at P = 25 kN) appear 34 ms before the first non-converged step at
+/// 11 m/s, 5–9 ms before it at 14 and 20 m/s.
+pub const DEFAULT_STOP_MARGIN: f64 = 0.05;
+
+/// Where a case's run stopped before its stop time and which part of it was evaluated.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Stopped {
+    /// Time of the last row the run wrote, s.
+    pub at: f64,
+    /// The indices are of the history up to this time, s: the first non-converged step of the
+    /// trailing run of them (or `at`) less the stop margin.
+    pub evaluated_until: f64,
+    /// First line of the error that stopped the run.
+    pub error: String,
 }
 
 /// One case's parameters: target → value.
@@ -145,6 +167,31 @@ pub struct CaseResult {
     pub evaluation: Evaluation,
     pub csv: String,
     pub seconds: f64,
+    /// Set when the run stopped early: its indices are then those of the reliable part of its
+    /// history, lower bounds of the full run's.
+    #[serde(default)]
+    pub stopped: Option<Stopped>,
+}
+
+impl CaseResult {
+    /// Why this case counts as beyond `key`'s limit (None: within it). An index over its limit
+    /// in the evaluated part counts whether or not the run went on; a run that stopped before
+    /// the index exceeded counts too (conservative), with the stop as the reason. `key` None:
+    /// the first index of any kind.
+    pub fn beyond(&self, key: Option<&str>) -> Option<String> {
+        let over = match key {
+            Some(k) => self
+                .evaluation
+                .get(k)
+                .and_then(|i| i.utilisation().filter(|u| *u > 1.0).map(|_| k.to_string())),
+            None => self.evaluation.exceeded().first().map(|i| i.key.clone()),
+        };
+        over.or_else(|| {
+            self.stopped
+                .as_ref()
+                .map(|s| format!("run stopped at t = {:.4} s: {}", s.at, s.error))
+        })
+    }
 }
 
 /// A loaded sweep.
@@ -281,14 +328,24 @@ impl Sweep {
         };
         let started = std::time::Instant::now();
         let system = System::from_spec(&self.base_file, spec, &overrides)?;
-        cosim::run::run(&system, false).with_context(|| format!("case {id}"))?;
-        let evaluation = self.evaluate_csv(&csv)?;
+        let (evaluation, stopped) = match cosim::run::run(&system, false) {
+            Ok(_) => (self.evaluate_csv(&csv, None)?, None),
+            Err(e) => {
+                let e = anyhow!("case {id}: {}", first_line(&e));
+                let stopped = self.stopped_run(&csv).context(e)?;
+                (
+                    self.evaluate_csv(&csv, Some(stopped.evaluated_until))?,
+                    Some(stopped),
+                )
+            }
+        };
         let r = CaseResult {
             id: id.clone(),
             parameters: case.clone(),
             evaluation,
             csv: csv.display().to_string(),
             seconds: started.elapsed().as_secs_f64(),
+            stopped,
         };
         // Written atomically so that an interrupted write is never taken for a finished case.
         let tmp = dir.join(format!("{id}.json.part"));
@@ -297,10 +354,44 @@ impl Sweep {
         Ok(r)
     }
 
-    /// The indices of a results CSV with this sweep's analysis settings.
-    pub fn evaluate_csv(&self, csv: &Path) -> Result<Evaluation> {
-        let a = &self.spec.analysis;
+    /// What a run that stopped early left: the last time in its CSV and, from its sidecar, the
+    /// start of its trailing non-converged steps; fails when too little of it is reliable.
+    fn stopped_run(&self, csv: &Path) -> Result<Stopped> {
         let table = Table::read(csv).map_err(|e| anyhow!(e))?;
+        let at = *table
+            .time
+            .last()
+            .ok_or_else(|| anyhow!("the run stopped before its first row"))?;
+        let sidecar: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(cosim::output::sidecar_path(csv))?)?;
+        let since = sidecar["statistics"]["unconverged_since"]
+            .as_f64()
+            .unwrap_or(at);
+        let error = sidecar["error"]
+            .as_str()
+            .and_then(|e| e.lines().next())
+            .unwrap_or("unknown error")
+            .to_string();
+        let margin = self.spec.stop_margin.unwrap_or(DEFAULT_STOP_MARGIN);
+        let evaluated_until = since.min(at) - margin;
+        if table.time.iter().filter(|&&t| t <= evaluated_until).count() < 2 {
+            bail!("stopped at t = {at} s, too early for any index ({error})");
+        }
+        Ok(Stopped {
+            at,
+            evaluated_until,
+            error,
+        })
+    }
+
+    /// The indices of a results CSV with this sweep's analysis settings, of the rows up to
+    /// `until` (s) if given.
+    pub fn evaluate_csv(&self, csv: &Path, until: Option<f64>) -> Result<Evaluation> {
+        let a = &self.spec.analysis;
+        let mut table = Table::read(csv).map_err(|e| anyhow!(e))?;
+        if let Some(t) = until {
+            table.truncate_after(t);
+        }
         let signals = table
             .signals(&a.vehicle, &a.bridge)
             .map_err(|e| anyhow!(e))?;
@@ -379,19 +470,12 @@ impl Sweep {
                         for t in &crit.axis.targets {
                             case.insert(t.clone(), u);
                         }
-                        // A run that stops (the vehicle's state diverges once its wheels on
-                        // one side lift off, D → 1) counts as beyond every limit; the reason is
-                        // kept in the index key, so critical.csv shows it.
-                        let res = match self.run_case(&case) {
-                            Ok(r) => r,
-                            Err(e) => return Ok(Some(format!("run failed: {}", first_line(&e)))),
-                        };
-                        Ok(match key {
-                            Some(k) => res.evaluation.get(k).and_then(|i| {
-                                i.utilisation().filter(|u| *u > 1.0).map(|_| k.clone())
-                            }),
-                            None => res.evaluation.exceeded().first().map(|i| i.key.clone()),
-                        })
+                        // A run that stops counts as beyond the limit (CaseResult::beyond);
+                        // the reason goes to critical.csv.
+                        match self.run_case(&case) {
+                            Ok(r) => Ok(r.beyond(key.as_deref())),
+                            Err(e) => Ok(Some(format!("run failed: {}", first_line(&e)))),
+                        }
                     },
                     crit.lo,
                     crit.hi,
@@ -446,6 +530,7 @@ impl Sweep {
             .iter()
             .chain(&keys)
             .cloned()
+            .chain(["stopped_at".to_string(), "evaluated_until".to_string()])
             .collect::<Vec<_>>()
             .join(",")
             + "\n";
@@ -460,6 +545,13 @@ impl Sweep {
                     .map(|i| format!("{}", i.value))
                     .unwrap_or_default()
             }));
+            // A stopped run's indices are of its reliable part only (lower bounds).
+            let (at, until) = r
+                .stopped
+                .as_ref()
+                .map(|s| (s.at.to_string(), s.evaluated_until.to_string()))
+                .unwrap_or_default();
+            row.extend([at, until]);
             text += &(row.join(",") + "\n");
         }
         std::fs::write(&path, text)?;
@@ -500,4 +592,64 @@ fn progress_bar(n: u64, show: bool, what: &str) -> indicatif::ProgressBar {
         bar.set_style(style);
     }
     bar
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::indices::IndexValue;
+
+    fn case(values: &[(&str, f64, f64)], stopped: Option<Stopped>) -> CaseResult {
+        CaseResult {
+            id: "c".into(),
+            parameters: Case::new(),
+            evaluation: Evaluation {
+                indices: values
+                    .iter()
+                    .map(|(k, v, l)| IndexValue {
+                        key: k.to_string(),
+                        name: k.to_string(),
+                        value: *v,
+                        limit: Some(*l),
+                        unit: "1".into(),
+                    })
+                    .collect(),
+            },
+            csv: String::new(),
+            seconds: 0.0,
+            stopped,
+        }
+    }
+
+    #[test]
+    fn a_stopped_run_is_beyond_unless_an_index_exceeded_first() {
+        let stop = Stopped {
+            at: 1.48,
+            evaluated_until: 1.43,
+            error: "vehicle: state diverged".into(),
+        };
+        // Complete run: only a real exceedance counts.
+        let done = case(&[("unload", 0.5, 0.6), ("overturn", 0.9, 0.8)], None);
+        assert_eq!(done.beyond(Some("unload")), None);
+        assert_eq!(done.beyond(Some("overturn")).as_deref(), Some("overturn"));
+        assert_eq!(done.beyond(None).as_deref(), Some("overturn"));
+        // Stopped run: an index over its limit before the stop names itself; one within it
+        // counts as beyond, with the stop as the reason.
+        let cut = case(&[("unload", 0.5, 0.6), ("overturn", 0.9, 0.8)], Some(stop));
+        assert_eq!(cut.beyond(Some("overturn")).as_deref(), Some("overturn"));
+        let why = cut.beyond(Some("unload")).unwrap();
+        assert!(why.starts_with("run stopped at t = 1.4800 s"), "{why}");
+        assert_eq!(cut.beyond(None).as_deref(), Some("overturn"));
+    }
+
+    #[test]
+    fn truncating_a_table_keeps_rows_up_to_the_time() {
+        let mut t = Table {
+            time: vec![0.0, 0.5, 1.0, 1.5],
+            columns: [("a".to_string(), vec![1.0, 2.0, 3.0, 4.0])].into(),
+        };
+        t.truncate_after(1.0);
+        assert_eq!(t.time, vec![0.0, 0.5, 1.0]);
+        assert_eq!(t.col("a").unwrap(), &vec![1.0, 2.0, 3.0]);
+    }
 }

@@ -246,13 +246,17 @@ fn sweep(file: &Path, progress: bool) -> Result<()> {
     plot_grid(&sw, &ok)?;
     let crit = sw.run_critical(progress)?;
     if let Some(spec) = &sw.spec.critical {
-        let mut text = String::from("point,index,critical,status,bracket_lo,bracket_hi,runs\n");
+        let mut text =
+            String::from("point,index,critical,status,bracket_lo,bracket_hi,runs,exceeded_by\n");
         let mut by_index: std::collections::BTreeMap<String, Vec<(f64, f64)>> = Default::default();
         let first_axis = sw.spec.grid.iter().find(|a| a.targets != spec.axis.targets);
         for (point, key, c) in &crit {
             let shown_speed = c.speed.map(|u| u * spec.axis.scale.unwrap_or(1.0));
+            // What put the unsafe end of the bracket over: an index key, or why the run counted
+            // as over (quoted: the reason may hold commas).
+            let exceeded_by = format!("\"{}\"", c.index.as_deref().unwrap_or("").replace('"', "'"));
             text += &format!(
-                "{},{key},{},{:?},{},{},{}\n",
+                "{},{key},{},{:?},{},{},{},{}\n",
                 safety::sweep::case_id(point),
                 shown_speed
                     .map(|v| v.to_string())
@@ -260,7 +264,8 @@ fn sweep(file: &Path, progress: bool) -> Result<()> {
                 c.status,
                 c.bracket.0,
                 c.bracket.1,
-                c.evaluations
+                c.evaluations,
+                exceeded_by
             );
             if let (Some(axis), Some(v)) = (first_axis, shown_speed)
                 && let Some(x) = sw.shown(axis, point)
