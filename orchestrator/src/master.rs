@@ -314,6 +314,9 @@ pub struct Master {
     conns: Vec<Connection>,
     /// (unit, position in out_val) of each connection's source.
     src: Vec<(usize, usize)>,
+    /// The connections per receiving unit (with its index): the blocks of the convergence
+    /// limit of the iterative steps.
+    unit_blocks: Vec<(usize, Vec<usize>)>,
     settings: Settings,
     order: Vec<usize>,
     cur: Vec<f64>,
@@ -482,10 +485,17 @@ impl Master {
                 .collect(),
             ..Statistics::default()
         };
+        let unit_blocks = units
+            .iter()
+            .enumerate()
+            .filter(|(_, u)| !u.in_conn.is_empty())
+            .map(|(i, u)| (i, u.in_conn.clone()))
+            .collect();
         Ok(Master {
             units,
             conns: connections,
             src,
+            unit_blocks,
             order,
             cur: vec![0.0; nc],
             prev: vec![0.0; nc],
@@ -605,16 +615,15 @@ impl Master {
         // One round per link of the longest feed-through chain plus one confirming round is
         // what plain rounds need without a loop; the acceleration gets `max` more.
         let max_rounds = self.units.len() + 1 + init.max;
-        // Blocks per receiving unit: the least squares of IQN-ILS then weighs each unit's
-        // relative residual, which is what the limit measures. Unscaled, forces in N swamp
-        // displacements in m (10⁷ apart on a track–bridge coupling) and rounding costs rounds
-        // beyond the Krylov bound (tests/initialization.rs: 26 instead of 21).
-        let blocks = self
-            .units
-            .iter()
-            .filter(|u| !u.in_conn.is_empty())
-            .map(|u| u.in_conn.clone())
-            .collect();
+        // Blocks per (sending, receiving) pair of units: the least squares of IQN-ILS then
+        // weighs each block's relative residual, which is what the limit measures. Unscaled,
+        // forces in N swamp displacements in m (10⁷ apart on a track–bridge coupling) and
+        // rounding costs rounds beyond the Krylov bound (tests/initialization.rs: 26 instead of
+        // 21). Per receiving unit only, a unit fed wheel loads by one neighbour and deck
+        // displacements by another passes the limit on the loads alone while the displacements
+        // are still far off (tests/python/test_swap.py, loads standing on the bridge at t = 0).
+        let pairs = self.pair_blocks();
+        let blocks = pairs.iter().map(|(_, b)| b.clone()).collect();
         let mut accel = BlockScaled::new(
             acceleration(init.acceleration, init.relaxation, 0, Some(init.filter)),
             blocks,
@@ -641,7 +650,7 @@ impl Master {
             }
             self.gather(&mut xt);
             rounds += 1;
-            let res = block_residuals(&self.units, &x, &xt, a, rho);
+            let res = residuals_over(&pairs, &x, &xt, a, rho);
             // NaN never compares smaller, so a NaN iterate is never kept.
             if res.relative < best.0 {
                 best = (res.relative, res.worst);
@@ -672,6 +681,22 @@ impl Master {
             accel.next(k, &mut x, &xt);
             k += 1;
         }
+    }
+
+    /// The connections grouped by (sending unit, receiving unit), each group with its
+    /// receiving unit's index, in the order of the receiving units' inputs.
+    fn pair_blocks(&self) -> Vec<(usize, Vec<usize>)> {
+        let mut out: Vec<((usize, usize), Vec<usize>)> = Vec::new();
+        for (r, u) in self.units.iter().enumerate() {
+            for &c in &u.in_conn {
+                let key = (self.src[c].0, r);
+                match out.iter_mut().find(|(k, _)| *k == key) {
+                    Some((_, b)) => b.push(c),
+                    None => out.push((key, vec![c])),
+                }
+            }
+        }
+        out.into_iter().map(|((_, r), b)| (r, b)).collect()
     }
 
     fn set_init_inputs(&mut self, x: &[f64]) -> Result<()> {
@@ -815,8 +840,8 @@ impl Master {
 
     fn converged(&self) -> (bool, f64) {
         let it = &self.settings.iteration;
-        let res = block_residuals(
-            &self.units,
+        let res = residuals_over(
+            &self.unit_blocks,
             &self.x,
             &self.xt,
             it.tolerance.unwrap_or(0.0),
@@ -985,28 +1010,32 @@ struct BlockResiduals {
     relative: f64,
 }
 
-fn block_residuals(units: &[Unit], x: &[f64], xt: &[f64], a: f64, rho: f64) -> BlockResiduals {
+/// Residuals ‖x̃ − x‖₂ of blocks of connections, each with the index of the unit that receives
+/// it (for the report), against the limit a + ρ‖x̃‖₂ per block.
+fn residuals_over(
+    blocks: &[(usize, Vec<usize>)],
+    x: &[f64],
+    xt: &[f64],
+    a: f64,
+    rho: f64,
+) -> BlockResiduals {
     let mut res = BlockResiduals {
         ok: true,
         worst: 0.0,
         at: None,
         relative: 0.0,
     };
-    for (i, u) in units.iter().enumerate() {
-        if u.in_conn.is_empty() {
-            continue;
-        }
-        let mut r2 = 0.0;
-        let mut x2 = 0.0;
-        for &c in &u.in_conn {
-            r2 += (xt[c] - x[c]).powi(2);
-            x2 += xt[c].powi(2);
-        }
-        let (r, xn) = (r2.sqrt(), x2.sqrt());
+    for (unit, b) in blocks {
+        let r = b
+            .iter()
+            .map(|&c| (xt[c] - x[c]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let xn = b.iter().map(|&c| xt[c].powi(2)).sum::<f64>().sqrt();
         // NaN must count as not converged.
         if r > res.worst || r.is_nan() {
             res.worst = r;
-            res.at = Some(i);
+            res.at = Some(*unit);
         }
         let rel = if xn > 0.0 { r / xn } else { r };
         if rel > res.relative || rel.is_nan() {

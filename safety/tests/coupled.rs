@@ -104,3 +104,58 @@ fn coupled_train_on_the_viaduct_matches_statics() {
         uz[i]
     );
 }
+
+/// The car standing on span 1 at t = 0 (x0 = 15 m, centred on it): initialization must solve
+/// the track–bridge coupling under the car's weight, so that the rails start on the deflected
+/// deck — the span's mid-span deflection is the static beam value at once and the wheel loads
+/// do not ring more than the start transient of the approach (1 %). A convergence test that
+/// lumps the track's deck displacements (m) with its wheel loads (N) accepts the undeflected
+/// deck; the rails then fall onto it and the loads swing by tens of per cent.
+#[test]
+fn initialization_with_the_car_on_the_bridge() {
+    let file = root().join("examples/high_pier_nowind_80kmh.json");
+    let mut spec = parse(&file, &std::fs::read_to_string(&file).unwrap()).unwrap();
+    spec.fmus
+        .get_mut("track")
+        .unwrap()
+        .parameters
+        .insert("irregularity.spectrum".into(), ParamValue::Number(0.0));
+    spec.fmus
+        .get_mut("vehicle")
+        .unwrap()
+        .parameters
+        .insert("x0".into(), ParamValue::Number(15.0));
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("on_bridge.csv");
+    let overrides = Overrides {
+        stop: Some(0.05),
+        step: None,
+        output: Some(csv.clone()),
+        preload: vec![],
+    };
+    let system = System::from_spec(&file, spec, &overrides).unwrap();
+    cosim::run::run(&system, false).unwrap();
+    let t = Table::read(&csv).unwrap();
+    let weight = (35_800.0 + 2.0 * 2_560.0 + 4.0 * 1_420.0) * 9.81;
+    let (l, ei, axle) = (30.0, 34.5e9 * 2.09, weight / 4.0);
+    let delta: f64 = [7.55f64, 9.85, 9.85, 7.55]
+        .iter()
+        .map(|b| axle * b * (3.0 * l * l - 4.0 * b * b) / (48.0 * ei))
+        .sum();
+    let uz0 = -t.col("bridge.span[1].mid.uz").unwrap()[0];
+    eprintln!("initial mid-span deflection {uz0} m, static {delta} m");
+    // Static: the beam formula on rigid supports; the 50 m piers' shortening adds 1.7 %
+    // (tests/python/test_swap.py), the rails' spreading takes a little off.
+    assert!(
+        (0.98..1.04).contains(&(uz0 / delta)),
+        "initial deflection {uz0} m vs static {delta} m"
+    );
+    let wheel0 = weight / 8.0;
+    for k in 1..=4 {
+        for s in ["L", "R"] {
+            let p = t.col(&format!("vehicle.contact[{k}].{s}.P")).unwrap();
+            let dev = p.iter().fold(0.0f64, |m, v| m.max((v - wheel0).abs()));
+            assert!(dev < 1e-2 * wheel0, "wheel {k}{s}: start transient {dev} N");
+        }
+    }
+}

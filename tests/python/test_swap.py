@@ -248,3 +248,27 @@ def test_moving_load_over_the_viaduct(moving_load, tmp_path):
     share = -fz[win].mean() / WEIGHT
     print(f"span 2 window: deck carries {share:.5f} of the weight")
     assert 0.995 < share < 1.0 + 1e-4
+
+
+def test_moving_load_starting_on_the_bridge(moving_load, tmp_path):
+    """Loads standing on span 1 at t = 0: the initialization must settle the track on the
+    deflected deck. The moving load's P does not depend on the rails, so the wheel loads
+    settle in one round while the deck displacements the track receives need more; a
+    convergence test that lumps the track's inputs (N with m) stops with the deck still
+    undeflected, and the rails then fall onto it (fastener forces swing to ≈ 10× the weight)."""
+    system = example_system(moving_load)
+    system["fmus"]["vehicle"]["parameters"]["x0"] = 15.0
+    system["master"]["stop"] = 0.05
+    system["output"]["every"] = 1
+    system["output"]["variables"] += ["track.fastener[*].Fz"]
+    res = run_cosim(system, tmp_path, "loaded_start")
+    axle = 2 * P
+    b = 15.0 - np.abs(OFFSETS)
+    static = float(np.sum(axle * b * (3 * L**2 - 4 * b**2) / (48 * EI)))
+    uz0 = -res["bridge.span[1].mid.uz"][0]
+    # Static beam on rigid supports, +1.7 % for the 50 m piers' shortening (as above).
+    assert 0.98 < uz0 / static < 1.04, (uz0, static)
+    # The deck carries the weight from the start and keeps carrying it: Σ fastener Fz stays
+    # within 2 % of 8P over the first 50 ms (the track's own 400 Hz start ring is 0.5 %).
+    total = -columns(res, "track.fastener[", ".Fz").sum(axis=1)
+    assert np.max(np.abs(total - 8 * P)) < 0.02 * 8 * P, (total.min(), total.max())
