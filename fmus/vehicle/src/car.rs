@@ -421,24 +421,30 @@ impl Car {
         let (y, z, phi, psi) = (q[i0 + 1], q[i0 + 2], q[i0 + 3], q[i0 + 5]);
         let (dx, dy, dz, dphi, dbeta, dpsi) =
             (v[i0], v[i0 + 1], v[i0 + 2], v[i0 + 3], v[i0 + 4], v[i0 + 5]);
-        let ybar = 0.5 * (rail[0].y + rail[1].y);
-        let (row, off) = self.table.at(y - ybar);
-        let dphi0 = phi - row.phi0;
         let vel = self.speed;
         let r0e = self.table.r0;
         let mut out = [WheelOut::default(); 2];
         for s in 0..2 {
-            let c = &row.w[s];
             let rl = &rail[s];
+            // Each wheel's contact from the row at the wheelset's shift relative to its own
+            // rail: a flexible track widens the gauge (1.6 mm under a 46 kN flange force on the
+            // 50 m viaduct at 12 m/s wind), and near the flange the geometry changes by
+            // millimetres per millimetre of shift, so a row taken at the shift relative to the
+            // mean of the rails put the flanging wheel on the wrong part of its flange (and
+            // lifted it by the table's centre-height rise there). At nominal gauge both rows
+            // are the same one.
+            let (row, off) = self.table.at(y - rl.y);
+            let c = &row.w[s];
+            let dphi0 = phi - row.phi0;
             let sg = if s == 0 { 1.0 } else { -1.0 };
             let (sd, cd) = c.delta.sin_cos();
-            // Displacements of the wheel and rail contact points from the table's rigid
-            // configuration; penetration along the contact normal (rail → wheel).
+            // Displacements of the wheel and rail contact points from the row's rigid
+            // configuration (the rail's lateral position is in the row already);
+            // penetration along the contact normal (rail → wheel).
             let dzw = (z - row.z0) + c.a * dphi0;
             let dyw = c.r * dphi0;
-            let dyr = rl.y - ybar;
             let dzr = rl.z;
-            let pen = sg * (dyw - dyr) * sd - (dzw - dzr) * cd;
+            let pen = sg * dyw * sd - (dzw - dzr) * cd;
             let n = if pen > 0.0 {
                 (pen / self.p.hertz_g).powf(1.5)
             } else {

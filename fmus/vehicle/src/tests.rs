@@ -1,6 +1,6 @@
 //! Whole-car checks on rigid, perfect track (issue 6, point 6).
 
-use crate::car::{CAR, Car, Inputs, NDOF, bogie, ws};
+use crate::car::{CAR, Car, Inputs, NDOF, WheelOut, bogie, ws};
 use crate::contact_table;
 use crate::params::{G, VehicleParams};
 use crate::sim::Sim;
@@ -832,4 +832,49 @@ fn rail_roll_enters_only_through_the_head_position() {
     s.car.accel(&q, &v, &inp, &mut a);
     s.car.accel(&q, &v, &rolled, &mut b);
     assert_eq!(a, b, "the rail roll inputs changed the contact forces");
+}
+
+/// Each wheel's contact follows its own rail: a flexible track widens the gauge under a flange
+/// force (1.6 mm on the 50 m viaduct at 12 m/s wind, docs/vehicle.md), and the flange
+/// geometry changes by millimetres per millimetre of shift, so a wheel must see its own
+/// rail's lateral position, not the mean of the two. Checked in flange contact (wheelset
+/// 6.6 mm towards the left rail): moving the right rail leaves the left wheel's forces alone,
+/// and moving the left rail by d (0.1 mm inwards) gives the left wheel the forces of the
+/// wheelset moved by −d.
+#[test]
+fn each_wheel_sees_its_own_rail() {
+    let s = sim(VehicleParams::b_type(), 22.222);
+    let (mut q, v) = (s.q.clone(), s.v.clone());
+    let w = 6 * ws(0);
+    // Flange contact on the left: shift, roll and heave of the rigid contact at 6.6 mm.
+    let (row, _) = s.car.table.at(0.0066);
+    q[w + 1] = 0.0066;
+    q[w + 2] += row.z0;
+    q[w + 3] += row.phi0;
+    let wheels = |q: &[f64], inp: &Inputs| {
+        let mut out = [[WheelOut::default(); 2]; 4];
+        let mut gf = vec![0.0; NDOF];
+        s.car.forces(q, &v, inp, &mut gf, Some(&mut out));
+        out[0]
+    };
+    let base = wheels(&q, &Inputs::default());
+    assert!(base[0].q > 5e3, "not in flange contact: {:?}", base[0]);
+    let mut right = Inputs::default();
+    right.rail[0][1].y = 0.0015;
+    let moved = wheels(&q, &right);
+    assert_eq!((moved[0].p, moved[0].q), (base[0].p, base[0].q));
+    let d = -0.0001;
+    let mut left = Inputs::default();
+    left.rail[0][0].y = d;
+    let widened = wheels(&q, &left);
+    let mut qs = q.clone();
+    qs[w + 1] -= d;
+    let shifted = wheels(&qs, &Inputs::default());
+    println!(
+        "flange wheel: base {:?}\n rail moved {:?}\n wheelset moved {:?}",
+        base[0], widened[0], shifted[0]
+    );
+    assert!(widened[0].n > 1.5 * base[0].n, "the rail's move did little");
+    assert!((widened[0].p - shifted[0].p).abs() < 1e-6 * base[0].p);
+    assert!((widened[0].q - shifted[0].q).abs() < 1e-6 * base[0].p);
 }
