@@ -139,9 +139,9 @@ pub struct SweepSpec {
 }
 
 /// Default of [`SweepSpec::stop_margin`], s. Measured on the high-pier 80 km/h runs that stop
-/// (docs/sweep.md): the first unphysical contact forces (a windward wheel's Q flipping by
-/// ±100 kN between samples at P = 25 kN) appear 34 ms before the first non-converged step at
-/// 11 m/s, 5–9 ms before it at 14 and 20 m/s.
+/// (docs/sweep.md): the leeward wheels' flange loads start to swing by 10–30 % from one
+/// millisecond to the next about 10 ms before the first non-converged step (12 m/s); the margin
+/// is five times that.
 pub const DEFAULT_STOP_MARGIN: f64 = 0.05;
 
 /// Where a case's run stopped before its stop time and which part of it was evaluated.
