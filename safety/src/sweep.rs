@@ -4,7 +4,8 @@
 //! Every case is a run of `cosim` on the base system with some parameters replaced; its CSV
 //! and a JSON with its parameters and indices are written to `<output>/cases/` as soon as it
 //! finishes, so a sweep that is stopped and started again skips the finished cases (a case is
-//! identified by its parameter values). Cases run in parallel over the cores (rayon).
+//! identified by its parameter values, and reused only if the base system, the run settings and
+//! the FMUs are unchanged). Cases run in parallel over the cores (rayon).
 
 use crate::indices::{Evaluation, Limits, Options, evaluate};
 use crate::results::Table;
@@ -171,6 +172,9 @@ pub struct CaseResult {
     /// history, lower bounds of the full run's.
     #[serde(default)]
     pub stopped: Option<Stopped>,
+    /// [`Sweep::fingerprint`] of the sweep that computed it.
+    #[serde(default)]
+    pub fingerprint: String,
 }
 
 impl CaseResult {
@@ -201,6 +205,35 @@ pub struct Sweep {
     pub base_file: PathBuf,
     pub base: SystemFile,
     pub out: PathBuf,
+    /// What a finished case must have been computed with to be reused ([`fingerprint`]).
+    pub fingerprint: String,
+}
+
+/// FNV-1a (64 bit) of the base system as parsed, the sweep's run and analysis settings and the
+/// bytes of every FMU the base system loads: a finished case is reused only if all of them
+/// are unchanged, so rebuilding an FMU (or editing the base system) reruns the cases instead
+/// of mixing results of two models.
+fn fingerprint(base_file: &Path, base: &SystemFile, spec: &SweepSpec) -> Result<String> {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for b in bytes {
+            h ^= u64::from(*b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    };
+    eat(serde_json::to_string(base)?.as_bytes());
+    eat(
+        serde_json::to_string(&(&spec.stop, &spec.step, &spec.analysis, &spec.stop_margin))?
+            .as_bytes(),
+    );
+    let dir = base_file.parent().unwrap_or(Path::new("."));
+    for (name, f) in &base.fmus {
+        let path = dir.join(&f.path);
+        let bytes = std::fs::read(&path)
+            .with_context(|| format!("instance {name}: reading {}", path.display()))?;
+        eat(&bytes);
+    }
+    Ok(format!("{h:016x}"))
 }
 
 /// A stable file name for a case: its targets and values.
@@ -264,12 +297,14 @@ impl Sweep {
             a.points().with_context(|| file.display().to_string())?;
         }
         let out = dir.join(&spec.output);
+        let fingerprint = fingerprint(&base_file, &base, &spec)?;
         Ok(Sweep {
             file: file.to_path_buf(),
             spec,
             base_file,
             base,
             out,
+            fingerprint,
         })
     }
 
@@ -306,6 +341,7 @@ impl Sweep {
         if let Ok(text) = std::fs::read_to_string(&json)
             && let Ok(r) = serde_json::from_str::<CaseResult>(&text)
             && &r.parameters == case
+            && r.fingerprint == self.fingerprint
         {
             return Ok(r);
         }
@@ -346,6 +382,7 @@ impl Sweep {
             csv: csv.display().to_string(),
             seconds: started.elapsed().as_secs_f64(),
             stopped,
+            fingerprint: self.fingerprint.clone(),
         };
         // Written atomically so that an interrupted write is never taken for a finished case.
         let tmp = dir.join(format!("{id}.json.part"));
@@ -618,6 +655,7 @@ mod tests {
             csv: String::new(),
             seconds: 0.0,
             stopped,
+            fingerprint: String::new(),
         }
     }
 

@@ -72,6 +72,17 @@ fn grid_runs_writes_and_resumes() {
         assert_eq!(a.id, b.id);
         assert_eq!(a.seconds, b.seconds);
     }
+    // Anything the cases were computed with changing (here the stop time; equally the base
+    // system or an FMU's bytes) makes them run again instead of being read back.
+    let mut changed = spec.clone();
+    changed["stop"] = serde_json::json!(0.04);
+    std::fs::write(&file, changed.to_string()).unwrap();
+    let rerun = Sweep::load(&file).unwrap().run_grid(false).unwrap();
+    for r in rerun.into_iter().map(Result::unwrap) {
+        let csv = std::fs::read_to_string(&r.csv).unwrap();
+        assert_eq!(csv.lines().count(), 1 + 41, "case {} was not rerun", r.id);
+    }
+    assert_ne!(Sweep::load(&file).unwrap().fingerprint, sw.fingerprint);
     assert!(case_id(&first[0].parameters).contains("A-k=10.000000"));
     let grid = sw.write_grid_csv(&first).unwrap();
     assert_eq!(std::fs::read_to_string(grid).unwrap().lines().count(), 5);
