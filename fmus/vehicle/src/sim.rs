@@ -137,7 +137,12 @@ impl Sim {
         self.v.fill(0.0);
         let res = match self.newton(&st) {
             Ok(r) => r,
-            Err(_) => self.continuation(&st)?,
+            Err(_) => match self.continuation(&st) {
+                Ok(r) => r,
+                Err(e) => self
+                    .relax(&st)
+                    .map_err(|r| format!("{e}; dynamic relaxation: {r}"))?,
+            },
         };
         // Steady rolling: every velocity is zero but the wheelsets' spin-rate corrections.
         self.started = false;
@@ -161,6 +166,61 @@ impl Sim {
         }
         self.update_outputs(inp);
         Ok(res)
+    }
+
+    /// Dynamic relaxation of [`Sim::equilibrium`], the last resort where Newton stalls (the
+    /// contact table's C¹ interpolation has kinks in its second derivative every 0.1 mm of
+    /// shift, and with the flanges near contact under a large side force Newton can cycle
+    /// between them, stuck at tens of newtons): from the current state, the car's own dynamics
+    /// under the static inputs with kinetic damping (all velocities but the wheelsets' spin
+    /// corrections are zeroed whenever the kinetic energy passes a maximum, so the motion
+    /// settles into the nearest stable equilibrium), the car body's x held; then Newton again
+    /// from where it settled. Up to 10 s of pseudo-time.
+    fn relax(&mut self, st: &Inputs) -> Result<f64, String> {
+        let dt = self.dt_max;
+        let x_body = self.q[6 * CAR];
+        let spin: Vec<bool> = (0..NDOF)
+            .map(|j| (0..4).any(|k| j == 6 * ws(k) + 4))
+            .collect();
+        let pw = self.car.nominal_wheel_load();
+        let statics = Self::static_dofs();
+        let mut f = vec![0.0; NDOF];
+        let mut ke_prev = 0.0;
+        self.started = false;
+        let steps = (10.0 / dt) as usize;
+        for n in 0..steps {
+            self.substep(dt, st);
+            self.q[6 * CAR] = x_body;
+            self.v[6 * CAR] = 0.0;
+            let ke: f64 = (0..NDOF)
+                .filter(|&j| !spin[j])
+                .map(|j| self.car.mass[j] * self.v[j] * self.v[j])
+                .sum();
+            if !ke.is_finite() {
+                return Err("the relaxation diverged".into());
+            }
+            if ke < ke_prev {
+                for j in (0..NDOF).filter(|&j| !spin[j]) {
+                    self.v[j] = 0.0;
+                }
+                self.started = false;
+                ke_prev = 0.0;
+            } else {
+                ke_prev = ke;
+            }
+            if n % 500 == 499 {
+                self.car.forces(&self.q, &self.v, st, &mut f, None);
+                let res = statics.iter().map(|&j| f[j].abs()).fold(0.0, f64::max);
+                if res < 1e-3 * pw {
+                    break;
+                }
+            }
+        }
+        self.started = false;
+        for j in (0..NDOF).filter(|&j| !spin[j]) {
+            self.v[j] = 0.0;
+        }
+        self.newton(st)
     }
 
     /// Continuation of [`Sim::equilibrium`] from the common part of the rail geometry to `st`.

@@ -878,3 +878,30 @@ fn each_wheel_sees_its_own_rail() {
     assert!((widened[0].p - shifted[0].p).abs() < 1e-6 * base[0].p);
     assert!((widened[0].q - shifted[0].q).abs() < 1e-6 * base[0].p);
 }
+
+/// Static equilibrium on irregular rails under a steady side force up to the flanges (the
+/// b-type car, 20–80 kN on the car body; above 40 kN Newton and the continuation stall on the
+/// table's kinks near the flange and the dynamic relaxation finishes): found to 1e-7 of the
+/// wheel load, and the wheel–rail forces balance the loads exactly — ΣP = W, ΣQ = the side
+/// force (Q is the force on the rail, +y).
+#[test]
+fn static_equilibrium_under_a_side_force() {
+    let p = VehicleParams::b_type();
+    let w = p.total_mass() * G;
+    let mut s = sim(p, 22.222);
+    for fy in [20e3, 40e3, 60e3, 80e3] {
+        let mut inp = irregular_rails(1.0);
+        inp.aero[0] = fy;
+        let res = s.equilibrium(&inp).unwrap();
+        let sum_p: f64 = s.static_p.iter().flatten().sum();
+        let sum_q: f64 = s.wheels.iter().flatten().map(|x| x.q).sum();
+        println!(
+            "Fy {fy}: residual {res:.2e} N, ΣP − W = {:.2e} N, ΣQ − Fy = {:.2e} N",
+            sum_p - w,
+            sum_q - fy
+        );
+        assert!(res < 1e-7 * w / 8.0, "residual {res}");
+        assert!((sum_p - w).abs() < 1e-6 * w, "ΣP = {sum_p}");
+        assert!((sum_q - fy).abs() < 1e-6 * w, "ΣQ = {sum_q}");
+    }
+}
