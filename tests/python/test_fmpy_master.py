@@ -9,7 +9,8 @@ The Python master re-implements cosim's semantics (orchestrator/src/master.rs) i
 - initialization: parameters after fmi2Instantiate, fmi2SetupExperiment(t0, stop) and
   fmi2EnterInitializationMode on every FMU, the initial coupling x = G(x) resolved by rounds of
   set-inputs/read-outputs accelerated by block-scaled IQN-ILS (the same method as cosim's, here
-  with numpy, converged to ‖x̃ − x‖ ≤ 1e-10 ‖x̃‖ per receiving FMU), fmi2ExitInitializationMode,
+  with numpy, converged to ‖x̃ − x‖ ≤ 1e-13 ‖x̃‖ per sending–receiving pair of FMUs, and cosim
+  told the same through `master.iteration.relative_tolerance`), fmi2ExitInitializationMode,
   and the first exchange at t0 (first row);
 - a Gauss–Seidel step from tₙ = t0 + n·h: in the order wind → vehicle → track → bridge each FMU
   gets, for each of its inputs, the source's output of this step if the source already stepped,
@@ -37,8 +38,13 @@ EXAMPLE = ROOT / "examples" / "high_pier_8ms_80kmh.json"
 ORDER = ["wind", "vehicle", "track", "bridge"]
 # docs/coupling.md and docs/vehicle.md: explicit exchange of the stiff wheel–rail contact needs
 # h ≲ 1e-4 s to stay bounded; at 1e-4 s the wheel loads alternate step to step by up to 9 kN
-# and the alternation does not decay over 0.5 s, at 5e-5 s it stays below 3.2 kN.
-STEP, STOP = 5e-5, 0.5
+# and the alternation does not decay over 0.5 s, at 5e-5 s it stays below 3.2 kN. At 5e-5 s a
+# lateral ring of wheel 2R's Q in the first 1.5 ms (±12 kN step to step) still amplifies the
+# initialization's last digits 2e4-fold (7e-9 of Q's scale); at 2.5e-5 s it does not, and the
+# largest difference is 7.4e-11 of its column's scale with both initializations converged to
+# 1e-13 (with 1e-10 the last digits of the initial state alone give 2e-9; at 1.25e-5 s it is
+# the same 7.4e-11, so what is left comes from the initial state, not the step).
+STEP, STOP = 2.5e-5, 0.5
 RECORD = [
     "vehicle.body.x",
     "vehicle.body.ay",
@@ -62,7 +68,7 @@ RECORD = [
 ]
 # Initial coupling: cosim's defaults (docs/cosim.md §2) — IQN-ILS, one window, first ω = 1,
 # QR2 filter 1e-6, a = 0, ρ = 1e-10, at most units + 1 + 100 rounds.
-INIT_RHO, INIT_FILTER, INIT_MAX = 1e-10, 1e-6, 100
+INIT_RHO, INIT_FILTER, INIT_MAX = 1e-13, 1e-6, 100
 
 
 def cosim_bin():
@@ -75,7 +81,10 @@ def gauss_seidel_system():
     system = json.loads(EXAMPLE.read_text())
     for name, spec in system["fmus"].items():
         spec["path"] = str(pathlib.Path(fmu_path(name)).resolve())
-    system["master"] = {"algorithm": "gauss-seidel", "step": STEP, "stop": STOP, "inputs": "constant", "order": ORDER}
+    system["master"] = {
+        "algorithm": "gauss-seidel", "step": STEP, "stop": STOP, "inputs": "constant", "order": ORDER,
+        "iteration": {"relative_tolerance": INIT_RHO},
+    }
     system["output"] = {"path": "gs.csv", "every": 1, "variables": RECORD}
     return system
 
@@ -180,8 +189,8 @@ class BlockScaledIqnIls:
     """IQN-ILS over one window (Degroote et al. 2009) on the block-scaled coupling vector:
     columns V = Δr, W = Δx̃ of successive rounds, newest first, α = argmin ‖V α + r‖ by modified
     Gram–Schmidt with the QR2 filter, x ← x̃ + W α; the first round is a plain one (ω = 1). Each
-    receiving FMU's block is divided by the norm of its first x̃ (preCICE's value
-    preconditioner), so that the least squares weighs relative residuals."""
+    block is divided by the norm of its first x̃ (preCICE's value preconditioner), so that the
+    least squares weighs relative residuals."""
 
     def __init__(self, blocks, filter_, omega=1.0):
         self.blocks, self.filter, self.omega = blocks, filter_, omega
@@ -272,7 +281,16 @@ def fmpy_gauss_seidel(system, connections, record):
         units[n].slave.setupExperiment(startTime=0.0, stopTime=stop)
         units[n].slave.enterInitializationMode()
     receivers = [n for n in names if len(units[n].in_vr)]
-    accel = BlockScaledIqnIls([units[n].in_conn for n in receivers], INIT_FILTER)
+    # One block per (sending, receiving) pair of FMUs, as cosim (docs/cosim.md §2): per
+    # receiving FMU only, the track's block lumps wheel loads (N) with deck displacements (m),
+    # and the limit is met on the loads while the displacements are still 1e-2 off.
+    blocks = []
+    for n in receivers:
+        for s_ in names:
+            b = [c for c in units[n].in_conn if src[c][0] == s_]
+            if b:
+                blocks.append(b)
+    accel = BlockScaledIqnIls(blocks, INIT_FILTER)
     read_all()
     x, rounds, k = gather(), 1, 0
     while True:
