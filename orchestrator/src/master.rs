@@ -317,6 +317,8 @@ pub struct Master {
     /// The connections per receiving unit (with its index): the blocks of the convergence
     /// limit of the iterative steps.
     unit_blocks: Vec<(usize, Vec<usize>)>,
+    /// The coupling inputs set last in initialization mode, one per connection.
+    init_inputs: Vec<f64>,
     settings: Settings,
     order: Vec<usize>,
     cur: Vec<f64>,
@@ -496,6 +498,7 @@ impl Master {
             conns: connections,
             src,
             unit_blocks,
+            init_inputs: Vec::new(),
             order,
             cur: vec![0.0; nc],
             prev: vec![0.0; nc],
@@ -515,6 +518,14 @@ impl Master {
             settings,
             started: None,
         })
+    }
+
+    /// The coupling inputs set last in initialization mode (the resolved initial coupling), one
+    /// value per connection in the order of the connections; empty before [`Master::initialize`]
+    /// and when nothing is connected. Another master that sets exactly these inputs before
+    /// exiting initialization mode starts from the same state.
+    pub fn initial_inputs(&self) -> &[f64] {
+        &self.init_inputs
     }
 
     /// Warnings so far (capabilities, cycles, non-converged steps).
@@ -657,6 +668,7 @@ impl Master {
                 best_x.copy_from_slice(&x);
             }
             if res.ok {
+                self.init_inputs = x;
                 return Ok((rounds, res.worst));
             }
             if rounds >= max_rounds {
@@ -676,6 +688,7 @@ impl Master {
                 }
                 self.warnings.push(msg);
                 self.set_init_inputs(&best_x)?;
+                self.init_inputs = best_x;
                 return Ok((rounds, best.1));
             }
             accel.next(k, &mut x, &xt);

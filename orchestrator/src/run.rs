@@ -20,6 +20,9 @@ pub struct Sidecar<'a> {
     pub settings: &'a crate::master::Settings,
     /// Expanded connections.
     pub connections: Vec<ResolvedConnection>,
+    /// The resolved initial coupling: the input value set on each connection's target in
+    /// initialization mode, in the order of `connections` (empty if initialization failed).
+    pub initial_inputs: Vec<f64>,
     /// cosim version and each FMU's generation tool and GUID.
     pub versions: Versions,
     /// Statistics of the run.
@@ -99,6 +102,7 @@ pub fn run(system: &System, progress: bool) -> Result<RunReport> {
         system: &system.spec,
         settings: &system.settings,
         connections: system.connection_names(),
+        initial_inputs: master.initial_inputs().to_vec(),
         versions: Versions {
             cosim: env!("CARGO_PKG_VERSION"),
             fmus: system
