@@ -137,6 +137,12 @@ pub struct SweepSpec {
     /// the run-up to the stop, s (default [`DEFAULT_STOP_MARGIN`]).
     #[serde(default)]
     pub stop_margin: Option<f64>,
+    /// Run each case until the car body reaches this x (m, track axes): stop = (until_x − x0) /
+    /// speed with the vehicle's `x0` and `speed` of the case (swept or from the base system), so
+    /// that every train speed crosses the same stretch and none runs off the modelled track.
+    /// Replaces `stop`.
+    #[serde(default)]
+    pub until_x: Option<f64>,
 }
 
 /// Default of [`SweepSpec::stop_margin`], s. Measured on the high-pier 80 km/h runs that stop
@@ -222,10 +228,14 @@ fn fingerprint(base_file: &Path, base: &SystemFile, spec: &SweepSpec) -> Result<
         }
     };
     eat(serde_json::to_string(base)?.as_bytes());
-    eat(
-        serde_json::to_string(&(&spec.stop, &spec.step, &spec.analysis, &spec.stop_margin))?
-            .as_bytes(),
-    );
+    eat(serde_json::to_string(&(
+        &spec.stop,
+        &spec.step,
+        &spec.analysis,
+        &spec.stop_margin,
+        &spec.until_x,
+    ))?
+    .as_bytes());
     let dir = base_file.parent().unwrap_or(Path::new("."));
     for (name, f) in &base.fmus {
         let path = dir.join(&f.path);
@@ -356,8 +366,12 @@ impl Sweep {
                 .insert(var.to_string(), ParamValue::Number(*v));
         }
         let csv = dir.join(format!("{id}.csv"));
+        let stop = match self.spec.until_x {
+            Some(x_end) => Some(self.stop_for(case, x_end)?),
+            None => self.spec.stop,
+        };
         let overrides = Overrides {
-            stop: self.spec.stop,
+            stop,
             step: self.spec.step,
             output: Some(csv.clone()),
             preload: vec![],
@@ -389,6 +403,28 @@ impl Sweep {
         std::fs::write(&tmp, serde_json::to_string_pretty(&r)?)?;
         std::fs::rename(&tmp, &json)?;
         Ok(r)
+    }
+
+    /// The stop time (s) at which the car body of `case` reaches `x_end` (m).
+    pub fn stop_for(&self, case: &Case, x_end: f64) -> Result<f64> {
+        let veh = &self.spec.analysis.vehicle;
+        let param = |name: &str| -> Result<f64> {
+            let key = format!("{veh}.{name}");
+            if let Some(v) = case.get(&key) {
+                return Ok(*v);
+            }
+            match self.base.fmus.get(veh).and_then(|f| f.parameters.get(name)) {
+                Some(ParamValue::Number(v)) => Ok(*v),
+                _ => {
+                    bail!("until_x needs {key}: sweep it or set it in the base system's parameters")
+                }
+            }
+        };
+        let (x0, v) = (param("x0")?, param("speed")?);
+        if !(v > 0.0) || !(x_end > x0) {
+            bail!("until_x = {x_end} m cannot be reached from x0 = {x0} m at {v} m/s");
+        }
+        Ok((x_end - x0) / v)
     }
 
     /// What a run that stopped early left: the last time in its CSV and, from its sidecar, the

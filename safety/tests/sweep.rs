@@ -104,3 +104,31 @@ fn bad_sweep_files_name_the_problem() {
     let e = format!("{:#}", Sweep::load(&file).err().unwrap());
     assert!(e.contains("gird"), "{e}");
 }
+
+/// `until_x`: every case runs until the car body reaches the same x, whatever its speed —
+/// (until_x − x0) / speed with x0 from the base system and the speed of the case.
+#[test]
+fn until_x_sets_each_case_s_stop_from_its_speed() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = serde_json::json!({
+        "system": root().join("examples/high_pier_8ms_80kmh.json"),
+        "output": dir.path().join("out"),
+        "grid": [{"label": "train speed", "targets": ["vehicle.speed", "track.speed"], "values": [16.666667, 27.777778]}],
+        "until_x": 102.0
+    });
+    let file = dir.path().join("sweep.json");
+    std::fs::write(&file, spec.to_string()).unwrap();
+    let sw = Sweep::load(&file).unwrap();
+    for case in sw.grid_cases().unwrap() {
+        let v = case["vehicle.speed"];
+        let stop = sw.stop_for(&case, 102.0).unwrap();
+        // base system: x0 = −20 m
+        assert!((stop - 122.0 / v).abs() < 1e-12, "{stop} at {v} m/s");
+    }
+    let mut no_speed = safety::sweep::Case::new();
+    no_speed.insert("vehicle.x0".into(), 200.0);
+    assert!(
+        sw.stop_for(&no_speed, 102.0).is_err(),
+        "x_end behind x0 must be an error"
+    );
+}

@@ -619,6 +619,22 @@ impl TrackFmu {
     /// Returns the number of internal sub-steps.
     pub fn step(&mut self, v: &mut Values, t: f64, h: f64) -> Result<usize, String> {
         let rates = self.wheel_rates(v, Some(t));
+        // Off the modelled rail the wheel's load would be dropped and the rail under it would
+        // be the pinned end of the sine modes: say so instead of returning such numbers.
+        if let Some(track) = &self.track {
+            let cfg = &track.basis.cfg;
+            let (xa, xb) = (cfg.x_start(), cfg.x_start() + cfg.length());
+            for (k, w) in self.ports.wheels.iter().enumerate() {
+                let x = v.real(w.x) + rates[k] * h;
+                if !(x > xa && x < xb) {
+                    return Err(format!(
+                        "wheel[{}] reaches x = {x:.2} m by t = {:.4} s, off the modelled rail                          ({xa:.1} to {xb:.1} m): stop the run earlier or lengthen the approaches                          (layout approach_length)",
+                        k + 1,
+                        t + h
+                    ));
+                }
+            }
+        }
         let mut track = self.track.take().ok_or("the track is not initialized")?;
         let mut loads = std::mem::take(&mut self.loads);
         let mut deck = std::mem::take(&mut self.deck);

@@ -228,3 +228,38 @@ fn measured_irregularity_from_resources() {
     assert!((get(&t, &v, "wheel[1].L.vz") - vz).abs() < 1e-2 * vz.abs());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A wheel running off the modelled rail is an error that names it, not a run that goes on
+/// with its load dropped: the last wheelset 5 cm before the far end (x = 119.95 m of the
+/// default layout's −30…120 m), moving at 20 m/s, leaves it within the next 5 ms.
+#[test]
+fn a_wheel_off_the_modelled_rail_is_an_error() {
+    let l = Layout::default();
+    let (t, mut v, mut m) = setup(&l);
+    loaded(&t, &mut v);
+    set(&t, &mut v, "speed", 20.0);
+    for (k, x) in [119.95, 117.65, 107.35, 105.05].iter().enumerate() {
+        set(&t, &mut v, &format!("wheel[{}].x", k + 1), *x);
+    }
+    m.initialize(&mut v).unwrap();
+    let mut err = None;
+    for s in 0..5 {
+        for (k, x) in [119.95, 117.65, 107.35, 105.05].iter().enumerate() {
+            set(
+                &t,
+                &mut v,
+                &format!("wheel[{}].x", k + 1),
+                x + 20.0 * s as f64 * 1e-3,
+            );
+        }
+        if let Err(e) = m.step(&mut v, s as f64 * 1e-3, 1e-3) {
+            err = Some(e);
+            break;
+        }
+    }
+    let e = err.expect("the wheel left the rail without an error");
+    assert!(
+        e.contains("wheel[1]") && e.contains("off the modelled rail"),
+        "{e}"
+    );
+}
