@@ -421,7 +421,7 @@ impl Sweep {
             }
         };
         let (x0, v) = (param("x0")?, param("speed")?);
-        if !(v > 0.0) || !(x_end > x0) {
+        if v.is_nan() || x_end.is_nan() || v <= 0.0 || x_end <= x0 {
             bail!("until_x = {x_end} m cannot be reached from x0 = {x0} m at {v} m/s");
         }
         Ok((x_end - x0) / v)
