@@ -588,7 +588,10 @@ impl Master {
     /// whether or not plain rounds converge.
     pub fn initialize(&mut self) -> Result<()> {
         self.started = Some(Instant::now());
-        let (start, stop) = (self.settings.start, self.settings.stop);
+        // The run ends at t₀ + n·h, past `stop` when (stop − t₀)/h is not an integer: that is the
+        // stop time the FMUs must accept, or one that checks it rejects the last step.
+        let start = self.settings.start;
+        let stop = start + self.n_steps as f64 * self.settings.step;
         for u in &mut self.units {
             u.slave
                 .setup(start, Some(stop))

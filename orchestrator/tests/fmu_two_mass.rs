@@ -373,3 +373,13 @@ fn initialization_resolves_the_coupling_and_units_are_checked() {
         sys.warnings
     );
 }
+
+/// A stop time the step does not divide: the run takes ⌈(stop − t₀)/h⌉ steps and ends just past
+/// stop, so the FMUs are told that end time — ours reject a step past the stop time they were
+/// given (FMI 2.0 §4.2.4), and stop = 0.0105 s at h = 1 ms used to fail on its 11th step.
+#[test]
+fn a_stop_time_the_step_does_not_divide_runs_to_the_next_step() {
+    let m = r#"{"algorithm": "gauss-seidel", "step": 0.001, "stop": 0.0105}"#;
+    let (_, _, rows) = two_mass(m);
+    assert_eq!(rows, 12, "t = 0 and 11 steps to 0.011 s");
+}
