@@ -215,10 +215,11 @@ pub struct Sweep {
     pub fingerprint: String,
 }
 
-/// FNV-1a (64 bit) of the base system as parsed, the sweep's run and analysis settings and the
-/// bytes of every FMU the base system loads: a finished case is reused only if all of them
-/// are unchanged, so rebuilding an FMU (or editing the base system) reruns the cases instead
-/// of mixing results of two models.
+/// FNV-1a (64 bit) of the base system as parsed, the sweep's run and analysis settings, the
+/// bytes of every FMU the base system loads and those of the running program (the master and
+/// the analysis are compiled into it): a finished case is reused only if all of them are
+/// unchanged, so rebuilding an FMU or the program (or editing the base system) reruns the cases
+/// instead of mixing results of two builds.
 fn fingerprint(base_file: &Path, base: &SystemFile, spec: &SweepSpec) -> Result<String> {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     let mut eat = |bytes: &[u8]| {
@@ -236,6 +237,11 @@ fn fingerprint(base_file: &Path, base: &SystemFile, spec: &SweepSpec) -> Result<
         &spec.until_x,
     ))?
     .as_bytes());
+    if let Ok(exe) = std::env::current_exe()
+        && let Ok(bytes) = std::fs::read(exe)
+    {
+        eat(&bytes);
+    }
     let dir = base_file.parent().unwrap_or(Path::new("."));
     for (name, f) in &base.fmus {
         let path = dir.join(&f.path);
