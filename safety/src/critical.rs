@@ -25,6 +25,9 @@ pub enum Status {
     BelowRange,
     /// Not exceeded at `hi`: the critical speed is above the searched range.
     AboveRange,
+    /// A run of the search failed without a usable history (an error, not a safety verdict);
+    /// the reason is in `index`.
+    Failed,
 }
 
 /// Bisects `exceeded(u)` — which returns the key of the first index over its limit at wind

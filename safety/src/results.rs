@@ -83,6 +83,19 @@ impl Table {
     /// `bridge` (DESIGN.md §4 names: `contact[k].L.P`, `floor[b].ay`, `span[s].mid.uy`, …).
     /// Signals whose columns are absent are left empty, and their indices are not evaluated.
     pub fn signals(&self, vehicle: &str, bridge: &str) -> Result<Signals, String> {
+        // cosim writes the last step even when it is not on the `every` grid (a stop the step
+        // does not divide, or an odd number of steps with every = 2): that one shorter last
+        // interval is left out, the signals are on one uniform grid.
+        let n = self.time.len();
+        if n >= 3 {
+            let first = self.time[1] - self.time[0];
+            let last = self.time[n - 1] - self.time[n - 2];
+            if last < first * (1.0 - 1e-6) {
+                let mut t = self.clone();
+                t.truncate_after(self.time[n - 2]);
+                return t.signals(vehicle, bridge);
+            }
+        }
         let v = |s: &str| format!("{vehicle}.{s}");
         let b = |s: &str| format!("{bridge}.{s}");
         let pl = self.indexed(&v("contact"), ".L.P");
@@ -136,6 +149,17 @@ mod tests {
         assert_eq!(s.p.len(), 1);
         assert_eq!(s.span_uy.len(), 2);
         assert!(s.floor_ay.is_empty());
+        // A last row off the every-n grid (cosim writes the final step whatever `every` is)
+        // is left out of the signals; a gap elsewhere is still an error.
+        let mut off = t.clone();
+        off.time.push(0.045);
+        for c in off.columns.values_mut() {
+            c.push(0.0);
+        }
+        let s = off.signals("vehicle", "bridge").unwrap();
+        assert_eq!((s.p[0][0].len(), s.dt), (5, t.dt().unwrap()));
+        off.time[2] += 0.003;
+        assert!(off.signals("vehicle", "bridge").is_err());
         std::fs::write(&p, "time,x\n0,abc\n").unwrap();
         assert!(Table::read(&p).unwrap_err().contains("row 2"));
         std::fs::remove_dir_all(&dir).unwrap();

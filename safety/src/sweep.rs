@@ -540,7 +540,6 @@ impl Sweep {
             .collect();
         let bar = progress_bar(jobs.len() as u64, progress, "critical searches");
         let results: Mutex<Vec<(Case, String, crate::critical::Critical)>> = Mutex::new(Vec::new());
-        let errors: Mutex<Vec<String>> = Mutex::new(Vec::new());
         self.pool()?.install(|| {
             jobs.par_iter().for_each(|(point, key)| {
                 let r = crate::critical::bisect(
@@ -551,9 +550,11 @@ impl Sweep {
                         }
                         // A run that stops counts as beyond the limit (CaseResult::beyond);
                         // the reason goes to critical.csv.
+                        // A run that fails without a usable history is no verdict on the
+                        // index: the search at this point ends as Failed.
                         match self.run_case(&case) {
                             Ok(r) => Ok(r.beyond(key.as_deref())),
-                            Err(e) => Ok(Some(format!("run failed: {}", first_line(&e)))),
+                            Err(e) => Err(format!("run failed at {u}: {}", first_line(&e))),
                         }
                     },
                     crit.lo,
@@ -567,19 +568,23 @@ impl Sweep {
                             .unwrap_or_else(|| "first index to exceed".into()),
                         c,
                     )),
-                    Err(e) => errors
-                        .lock()
-                        .unwrap()
-                        .push(format!("{}: {e}", case_id(point))),
+                    Err(e) => results.lock().unwrap().push((
+                        point.clone(),
+                        key.clone()
+                            .unwrap_or_else(|| "first index to exceed".into()),
+                        crate::critical::Critical {
+                            speed: None,
+                            index: Some(e),
+                            bracket: (crit.lo, crit.hi),
+                            evaluations: 0,
+                            status: crate::critical::Status::Failed,
+                        },
+                    )),
                 }
                 bar.inc(1);
             })
         });
         bar.finish_and_clear();
-        let errors = errors.into_inner().unwrap();
-        if !errors.is_empty() {
-            bail!("critical search failed: {}", errors.join("; "));
-        }
         let mut r = results.into_inner().unwrap();
         r.sort_by(|a, b| {
             a.0.partial_cmp(&b.0)
