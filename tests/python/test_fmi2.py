@@ -12,9 +12,14 @@ from fmpy.validation import validate_fmu
 
 from conftest import FMU_DIR, fmu_path
 
+# generationTool of the FMUs written by fmus/fmi2 (xtask's packager).
+OURS = "fmi2-rs"
+
 
 def all_fmus():
-    fmus = sorted(FMU_DIR.glob("*.fmu"))
+    """Every FMU built by this project's fmi2 layer in FMU_DIR (a user's own FMUs there, e.g.
+    the pythonfmu moving load of examples/moving_load/, are not ours to check)."""
+    fmus = [p for p in sorted(FMU_DIR.glob("*.fmu")) if read_model_description(str(p)).generationTool.startswith(OURS)]
     assert fmus, f"no FMUs in {FMU_DIR}"
     return fmus
 

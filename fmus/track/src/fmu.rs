@@ -619,14 +619,18 @@ impl TrackFmu {
     /// Returns the number of internal sub-steps.
     pub fn step(&mut self, v: &mut Values, t: f64, h: f64) -> Result<usize, String> {
         let rates = self.wheel_rates(v, Some(t));
-        // Off the modelled rail the wheel's load would be dropped and the rail under it would
-        // be the pinned end of the sine modes: say so instead of returning such numbers.
+        // Off the modelled rail a wheel's load would be dropped and the rail under it would be
+        // the pinned end of the sine modes: say so instead of returning such numbers.
         if let Some(track) = &self.track {
             let cfg = &track.basis.cfg;
             let (xa, xb) = (cfg.x_start(), cfg.x_start() + cfg.length());
             for (k, w) in self.ports.wheels.iter().enumerate() {
                 let x = v.real(w.x) + rates[k] * h;
-                if !(x > xa && x < xb) {
+                // A wheel parked off the rail without load (a test rig's unused wheelset) is
+                // fine: nothing is dropped.
+                let loaded =
+                    (0..2).any(|r| v.real(w.pqe[r][0]) != 0.0 || v.real(w.pqe[r][1]) != 0.0);
+                if loaded && !(x > xa && x < xb) {
                     return Err(format!(
                         "wheel[{}] reaches x = {x:.2} m by t = {:.4} s, off the modelled rail                          ({xa:.1} to {xb:.1} m): stop the run earlier or lengthen the approaches                          (layout approach_length)",
                         k + 1,
