@@ -632,7 +632,7 @@ impl TrackFmu {
                     (0..2).any(|r| v.real(w.pqe[r][0]) != 0.0 || v.real(w.pqe[r][1]) != 0.0);
                 if loaded && !(x > xa && x < xb) {
                     return Err(format!(
-                        "wheel[{}] reaches x = {x:.2} m by t = {:.4} s, off the modelled rail                          ({xa:.1} to {xb:.1} m): stop the run earlier or lengthen the approaches                          (layout approach_length)",
+                        "wheel[{}] reaches x = {x:.2} m by t = {:.4} s, off the modelled rail ({xa:.1} to {xb:.1} m): stop the run earlier or lengthen the approaches (layout approach_length)",
                         k + 1,
                         t + h
                     ));
