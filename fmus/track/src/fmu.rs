@@ -631,17 +631,13 @@ impl TrackFmu {
                 let loaded =
                     (0..2).any(|r| v.real(w.pqe[r][0]) != 0.0 || v.real(w.pqe[r][1]) != 0.0);
                 if loaded && !(x > xa && x < xb) {
-                    // A position far from where the wheel was a step before is a bad input
-                    // (a diverging vehicle), not a train reaching the end of the track.
-                    let hint = match &self.previous {
-                        Some((tp, xs)) if (v.real(w.x) - xs[k]).abs() > 1.0 + 100.0 * (t - tp) => {
-                            format!(
-                                "it was at {:.2} m at t = {tp:.4} s: the wheel position input jumped",
-                                xs[k]
-                            )
-                        }
-                        _ => "stop the run earlier or lengthen the approaches (layout approach_length)"
-                            .to_string(),
+                    // A train reaching the end crosses it by at most one step's travel; a wheel
+                    // well beyond that is a bad input (a diverging vehicle).
+                    let reach = 1.0 + 2.0 * (rates[k] * h).abs();
+                    let hint = if x < xa - reach || x > xb + reach {
+                        "far beyond the end: the wheel position input is wrong (a diverging vehicle?)"
+                    } else {
+                        "stop the run earlier or lengthen the approaches (layout approach_length)"
                     };
                     return Err(format!(
                         "wheel[{}] reaches x = {x:.2} m by t = {:.4} s, off the modelled rail ({xa:.1} to {xb:.1} m): {hint}",
