@@ -16,15 +16,10 @@ use cosim::fmu::Fmu;
 use cosim::inprocess::InProcess;
 use cosim::master::Slave;
 use cosim::system::{Overrides, ParamValue, ParameterSetting, System, parse};
-use std::path::PathBuf;
 use std::time::Instant;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
+mod common;
+use common::{fmu, root};
 
 /// Every recorded row, the iterations of every step, and what else the master reports.
 struct Run {
@@ -40,12 +35,7 @@ struct Run {
 fn run(in_process: bool) -> Run {
     let file = root().join("examples/high_pier_8ms_80kmh.json");
     for name in ["wind", "vehicle", "track", "bridge"] {
-        let fmu = root().join(format!("target/fmus/{name}.fmu"));
-        assert!(
-            fmu.exists(),
-            "{} missing: run `cargo xtask package`",
-            fmu.display()
-        );
+        fmu(name);
     }
     let mut spec = parse(&file, &std::fs::read_to_string(&file).unwrap()).unwrap();
     spec.fmus

@@ -9,26 +9,13 @@
 //! - the fasteners carry the weight and nothing else (the track does not model rail self-weight,
 //!   docs/track.md): `bridge.reaction.Fz` = −W while the whole car is over the deck section.
 
-use cosim::model_description::ModelDescription;
-use cosim::system::{Overrides, ParamValue, System, parse};
-use safety::results::Table;
-use std::path::PathBuf;
+mod common;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
+use common::{WEIGHT, example, fmu, load_deviations, run_to, wheel_load};
+use cosim::model_description::ModelDescription;
 
 fn description(name: &str) -> ModelDescription {
-    let fmu = root().join(format!("target/fmus/{name}.fmu"));
-    assert!(
-        fmu.exists(),
-        "{} missing: run `cargo xtask package`",
-        fmu.display()
-    );
-    cosim::fmu::open_description(&fmu).unwrap().1
+    cosim::fmu::open_description(&fmu(name)).unwrap().1
 }
 
 #[test]
@@ -70,65 +57,37 @@ fn rigid_deck_declares_the_bridges_ports() {
 
 #[test]
 fn vehicle_on_rigid_deck_carries_its_weight() {
-    let file = root().join("examples/rigid_deck_nowind_80kmh.json");
     description("rigid_deck");
-    let mut spec = parse(&file, &std::fs::read_to_string(&file).unwrap()).unwrap();
-    spec.fmus
-        .get_mut("track")
-        .unwrap()
-        .parameters
-        .insert("irregularity.spectrum".into(), ParamValue::Number(0.0));
     // The car starts centred on span 1 (wheelsets at 15 ± 5.15 m and 15 ± 7.45 m), so the whole
     // car is over the deck section from t = 0 to the stop (centre at 37.2 m).
-    spec.fmus
-        .get_mut("vehicle")
-        .unwrap()
-        .parameters
-        .insert("x0".into(), ParamValue::Number(15.0));
+    let (file, spec) = example(
+        "rigid_deck_nowind_80kmh.json",
+        &[
+            ("track", "irregularity.spectrum", 0.0),
+            ("vehicle", "x0", 15.0),
+        ],
+    );
     let dir = tempfile::tempdir().unwrap();
-    let csv = dir.path().join("rigid.csv");
-    let overrides = Overrides {
-        stop: Some(1.0),
-        step: None,
-        output: Some(csv.clone()),
-        preload: vec![],
-    };
-    let system = System::from_spec(&file, spec, &overrides).unwrap();
-    cosim::run::run(&system, false).unwrap();
-    let t = Table::read(&csv).unwrap();
-    let p = |k: usize, s: &str| {
-        t.col(&format!("vehicle.contact[{k}].{s}.P"))
-            .unwrap()
-            .clone()
-    };
-
-    // b-type car: body 35.8 t, two frames 2.56 t, four wheelsets 1.42 t (docs/vehicle.md), g = 9.81.
-    let weight = (35_800.0 + 2.0 * 2_560.0 + 4.0 * 1_420.0) * 9.81;
-    let sum0: f64 = (1..=4).map(|k| p(k, "L")[0] + p(k, "R")[0]).sum();
+    let t = run_to(&file, spec, 1.0, dir.path());
+    let weight = WEIGHT;
+    let sum0: f64 = (1..=4)
+        .map(|k| wheel_load(&t, k, "L")[0] + wheel_load(&t, k, "R")[0])
+        .sum();
     assert!((sum0 - weight).abs() < 1e-6 * weight, "{sum0} vs {weight}");
 
     // Same reasoning as coupled.rs: the start rings the 400 Hz contact mode by under 1 % for a
     // few periods; from 50 ms on the loads hold within 0.1 % (rigid ground everywhere now).
     let settle = t.time.iter().take_while(|&&x| x < 0.05).count();
     let wheel0 = weight / 8.0;
-    for k in 1..=4 {
-        for s in ["L", "R"] {
-            let dev = |r: std::ops::Range<usize>| {
-                p(k, s)[r]
-                    .iter()
-                    .fold(0.0f64, |m, v| m.max((v - wheel0).abs()))
-            };
-            let (start, steady) = (dev(0..settle), dev(settle..t.time.len()));
-            eprintln!("wheel {k}{s}: start {start:.2} N, steady {steady:.2} N");
-            assert!(
-                start < 1e-2 * wheel0,
-                "wheel {k}{s}: start transient {start} N"
-            );
-            assert!(
-                steady < 1e-3 * wheel0,
-                "wheel {k}{s} drifts by {steady} N on rigid ground"
-            );
-        }
+    let start = load_deviations(&t, wheel0, 0..settle);
+    let steady = load_deviations(&t, wheel0, settle..t.time.len());
+    for ((w, a), (_, b)) in start.iter().zip(&steady) {
+        eprintln!("wheel {w}: start {a:.2} N, steady {b:.2} N");
+        assert!(*a < 1e-2 * wheel0, "wheel {w}: start transient {a} N");
+        assert!(
+            *b < 1e-3 * wheel0,
+            "wheel {w} drifts by {b} N on rigid ground"
+        );
     }
 
     let rz = t.col("bridge.reaction.Fz").unwrap();
