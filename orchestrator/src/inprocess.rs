@@ -831,29 +831,11 @@ mod tests {
     fn two_mass(
         replace: impl FnMut(&str, &Fmu, &[ParameterSetting]) -> Result<Option<Box<dyn Slave>>>,
     ) -> (Vec<Vec<f64>>, u64) {
-        let fmu = oscillator_fmu();
-        let p = TwoMass::default();
-        let text = format!(
-            r#"{{"fmus": {{
-    "A": {{"path": "{fmu}", "parameters": {{"m": {}, "k": {}, "c": {}, "x0": {}, "v0": {}, "k_c": {}, "c_c": {}}}}},
-    "B": {{"path": "{fmu}", "parameters": {{"m": {}, "k": {}, "c": {}, "x0": {}, "v0": {}}}}}}},
-  "connections": [{{"from": "A.F_c", "to": "B.F"}}, {{"from": "B.x", "to": "A.x_other"}},
-                  {{"from": "B.v", "to": "A.v_other"}}],
-  "master": {{"algorithm": "iterative", "step": 0.01, "stop": 1.0, "inputs": "linear", "threads": 1,
-              "iteration": {{"relative_tolerance": 1e-12, "acceleration": "iqn-ils"}}}}}}"#,
-            p.a.m,
-            p.a.k,
-            p.a.c,
-            p.a.x0,
-            p.a.v0,
-            p.a.k_c,
-            p.a.c_c,
-            p.b.m,
-            p.b.k,
-            p.b.c,
-            p.b.x0,
-            p.b.v0,
-            fmu = fmu.display()
+        let text = TwoMass::default().system_json(
+            &oscillator_fmu(),
+            r#"{"algorithm": "iterative", "step": 0.01, "stop": 1.0, "inputs": "linear", "threads": 1,
+                "iteration": {"relative_tolerance": 1e-12, "acceleration": "iqn-ils"}}"#,
+            None,
         );
         let file = Path::new("two_mass.json");
         let sys =

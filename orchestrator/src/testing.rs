@@ -339,6 +339,44 @@ impl Default for TwoMass {
 }
 
 impl TwoMass {
+    /// The benchmark as a cosim system description over the oscillator FMU at `fmu`: instances
+    /// A and B with these parameters (B's coupling zero), A's coupling force into B's input F,
+    /// B's position and velocity into A. `master` is the JSON of the `master` object; `output`,
+    /// if given, that of the `output` object.
+    pub fn system_json(&self, fmu: &std::path::Path, master: &str, output: Option<&str>) -> String {
+        let (a, b) = (&self.a, &self.b);
+        let output = output
+            .map(|o| format!(",\n  \"output\": {o}"))
+            .unwrap_or_default();
+        format!(
+            r#"{{
+  "fmus": {{
+    "A": {{"path": "{fmu}", "parameters": {{"m": {}, "k": {}, "c": {}, "x0": {}, "v0": {}, "k_c": {}, "c_c": {}}}}},
+    "B": {{"path": "{fmu}", "parameters": {{"m": {}, "k": {}, "c": {}, "x0": {}, "v0": {}, "k_c": 0, "c_c": 0}}}}
+  }},
+  "connections": [
+    {{"from": "A.F_c", "to": "B.F"}},
+    {{"from": "B.x", "to": "A.x_other"}},
+    {{"from": "B.v", "to": "A.v_other"}}
+  ],
+  "master": {master}{output}
+}}"#,
+            a.m,
+            a.k,
+            a.c,
+            a.x0,
+            a.v0,
+            a.k_c,
+            a.c_c,
+            b.m,
+            b.k,
+            b.c,
+            b.x0,
+            b.v0,
+            fmu = fmu.display()
+        )
+    }
+
     /// System matrix of the monolithic 2-DOF system, state [x₁, v₁, x₂, v₂].
     pub fn matrix(&self) -> [[f64; 4]; 4] {
         let (a, b) = (&self.a, &self.b);

@@ -21,36 +21,13 @@ fn fmu_dir() -> PathBuf {
 }
 
 fn two_mass_json(master: &str, output: &Path) -> String {
-    let fmu = fmu_dir().join("oscillator.fmu");
-    let p = TwoMass::default();
-    format!(
-        r#"{{
-  "fmus": {{
-    "A": {{"path": "{fmu}", "parameters": {{"m": {}, "k": {}, "c": {}, "x0": {}, "v0": {}, "k_c": {}, "c_c": {}}}}},
-    "B": {{"path": "{fmu}", "parameters": {{"m": {}, "k": {}, "c": {}, "x0": {}, "v0": {}, "k_c": 0, "c_c": 0}}}}
-  }},
-  "connections": [
-    {{"from": "A.F_c", "to": "B.F"}},
-    {{"from": "B.x", "to": "A.x_other"}},
-    {{"from": "B.v", "to": "A.v_other"}}
-  ],
-  "master": {master},
-  "output": {{"path": "{}", "variables": ["A.x", "B.x"]}}
-}}"#,
-        p.a.m,
-        p.a.k,
-        p.a.c,
-        p.a.x0,
-        p.a.v0,
-        p.a.k_c,
-        p.a.c_c,
-        p.b.m,
-        p.b.k,
-        p.b.c,
-        p.b.x0,
-        p.b.v0,
-        output.display(),
-        fmu = fmu.display()
+    TwoMass::default().system_json(
+        &fmu_dir().join("oscillator.fmu"),
+        master,
+        Some(&format!(
+            r#"{{"path": "{}", "variables": ["A.x", "B.x"]}}"#,
+            output.display()
+        )),
     )
 }
 
