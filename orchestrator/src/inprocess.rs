@@ -675,21 +675,8 @@ mod tests {
     use super::*;
     use crate::fmu::OpenOptions;
     use crate::system::{Overrides, System, parse};
-    use crate::testing::TwoMass;
+    use crate::testing::{TwoMass, oscillator_fmu};
     use oscillator::Oscillator;
-
-    fn oscillator_fmu() -> PathBuf {
-        let dir = std::env::var_os("FMU_DIR")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/fmus"));
-        let fmu = dir.join("oscillator.fmu");
-        assert!(
-            fmu.is_file(),
-            "{} is missing: run `cargo xtask package` first (or set FMU_DIR)",
-            fmu.display()
-        );
-        fmu
-    }
 
     /// The same call sequence, legal and illegal, on the packaged FMU and on its in-process
     /// twin: every call succeeds or fails alike and every value read is bit-identical.

@@ -7,8 +7,24 @@
 //! SI units.
 
 use anyhow::{Result, bail};
+use std::path::{Path, PathBuf};
 
 use crate::master::Slave;
+
+/// The packaged oscillator FMU for tests: `$FMU_DIR/oscillator.fmu`, else the workspace's
+/// target/fmus. Panics, naming the fix, when it is missing.
+pub fn oscillator_fmu() -> PathBuf {
+    let dir = std::env::var_os("FMU_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/fmus"));
+    let fmu = dir.join("oscillator.fmu");
+    assert!(
+        fmu.is_file(),
+        "{} is missing: run `cargo xtask package` first (or set FMU_DIR)",
+        fmu.display()
+    );
+    fmu
+}
 
 /// Value references of [`Oscillator`] (the same as the oscillator FMU's).
 pub mod vr {
@@ -343,7 +359,7 @@ impl TwoMass {
     /// A and B with these parameters (B's coupling zero), A's coupling force into B's input F,
     /// B's position and velocity into A. `master` is the JSON of the `master` object; `output`,
     /// if given, that of the `output` object.
-    pub fn system_json(&self, fmu: &std::path::Path, master: &str, output: Option<&str>) -> String {
+    pub fn system_json(&self, fmu: &Path, master: &str, output: Option<&str>) -> String {
         let (a, b) = (&self.a, &self.b);
         let output = output
             .map(|o| format!(",\n  \"output\": {o}"))

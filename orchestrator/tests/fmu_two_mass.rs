@@ -2,27 +2,14 @@
 //! target/fmus; env FMU_DIR overrides): import, instantiation, the two-mass benchmark against the
 //! closed-form solution, error handling and the results files.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use cosim::system::{Overrides, System, parse};
-use cosim::testing::TwoMass;
-
-fn fmu_dir() -> PathBuf {
-    let dir = std::env::var_os("FMU_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/fmus"));
-    let osc = dir.join("oscillator.fmu");
-    assert!(
-        osc.is_file(),
-        "{} is missing: run `cargo xtask package` first (or set FMU_DIR)",
-        osc.display()
-    );
-    dir
-}
+use cosim::testing::{TwoMass, oscillator_fmu};
 
 fn two_mass_json(master: &str, output: &Path) -> String {
     TwoMass::default().system_json(
-        &fmu_dir().join("oscillator.fmu"),
+        &oscillator_fmu(),
         master,
         Some(&format!(
             r#"{{"path": "{}", "variables": ["A.x", "B.x"]}}"#,
@@ -148,11 +135,8 @@ fn a_diverging_fmu_stops_cleanly_and_keeps_the_rows() {
 
 #[test]
 fn an_fmu_error_names_the_call_and_carries_the_fmu_log() {
-    let fmu = cosim::fmu::Fmu::open(
-        &fmu_dir().join("oscillator.fmu"),
-        &cosim::fmu::OpenOptions::default(),
-    )
-    .unwrap();
+    let fmu =
+        cosim::fmu::Fmu::open(&oscillator_fmu(), &cosim::fmu::OpenOptions::default()).unwrap();
     let mut inst = fmu.instantiate("lonely").unwrap();
     // fmi2DoStep before initialization is illegal in FMI 2.0: the FMU must refuse and say why.
     let err = inst.do_step(0.0, 0.1).unwrap_err();
@@ -284,7 +268,7 @@ fn cli_run_check_inspect() {
     assert_eq!(text.lines().count(), 52, "header + t = 0..0.5 by 0.01");
     let out = std::process::Command::new(exe)
         .args(["inspect", "--json"])
-        .arg(fmu_dir().join("oscillator.fmu"))
+        .arg(oscillator_fmu())
         .output()
         .unwrap();
     let md: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
