@@ -1,11 +1,14 @@
 """Shared fixtures: where the packaged FMUs are (FMU_DIR, set by `cargo xtask test`)."""
 import os
 import pathlib
+import subprocess
+import sys
 
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 FMU_DIR = pathlib.Path(os.environ.get("FMU_DIR", ROOT / "target" / "fmus"))
+COSIM_BIN = pathlib.Path(os.environ.get("COSIM_BIN", ROOT / "target" / "release" / "cosim"))
 
 
 def fmu_path(name):
@@ -18,3 +21,30 @@ def fmu_path(name):
 @pytest.fixture
 def oscillator():
     return fmu_path("oscillator")
+
+
+def build_pythonfmu(script, out, name, *flags):
+    """Builds `script` with pythonfmu into the folder `out` (extra `flags`, e.g.
+    "--handle-state"); returns the path of `out/<name>.fmu`."""
+    r = subprocess.run(
+        [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(out), *flags],
+        capture_output=True,
+        text=True,
+        cwd=out,
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    fmu = pathlib.Path(out) / f"{name}.fmu"
+    assert fmu.exists()
+    return str(fmu)
+
+
+def cosim_run(system_file):
+    """`cosim run -q SYSTEM_FILE` (the release binary, env COSIM_BIN); fails the test with cosim's
+    message if the run fails."""
+    if not COSIM_BIN.exists():
+        pytest.fail(f"{COSIM_BIN} is missing: build it with `cargo build --release -p cosim`")
+    env = dict(os.environ)
+    # The embedded interpreter of pythonfmu FMUs is found through this Python (docs/cosim.md §6).
+    env.setdefault("COSIM_PYTHON", sys.executable)
+    out = subprocess.run([str(COSIM_BIN), "run", "-q", str(system_file)], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr

@@ -5,10 +5,6 @@ Gauss-Seidel loop written with FMPy's FMU2Slave.
 Env: FMU_DIR (packaged FMUs), COSIM_BIN (release `cosim`, default target/release/cosim)."""
 import csv
 import json
-import os
-import pathlib
-import subprocess
-import sys
 import textwrap
 
 import numpy as np
@@ -17,9 +13,8 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 from fmpy import extract
 
-from conftest import ROOT, fmu_path
+from conftest import ROOT, build_pythonfmu, cosim_run, fmu_path
 
-COSIM_BIN = pathlib.Path(os.environ.get("COSIM_BIN", ROOT / "target" / "release" / "cosim"))
 
 OSC = {"m": 1.0, "k": 10.0, "c": 0.1, "x0": 1.0, "v0": 0.0}
 
@@ -55,20 +50,10 @@ LAG_SCRIPT = textwrap.dedent(
 )
 
 
-def cosim_bin():
-    if not COSIM_BIN.exists():
-        pytest.fail(f"{COSIM_BIN} is missing: build it with `cargo build --release -p cosim`")
-    return str(COSIM_BIN)
-
-
 def run_cosim(system, tmp_path):
     path = tmp_path / "system.json"
     path.write_text(json.dumps(system, indent=2))
-    env = dict(os.environ)
-    # The embedded interpreter of pythonfmu FMUs is found through this Python (see docs/cosim.md).
-    env.setdefault("COSIM_PYTHON", sys.executable)
-    out = subprocess.run([cosim_bin(), "run", "-q", str(path)], capture_output=True, text=True, env=env)
-    assert out.returncode == 0, out.stderr
+    cosim_run(path)
     with open(tmp_path / system["output"]["path"]) as f:
         rows = list(csv.reader(f))
     header, data = rows[0], np.array([[float(v) for v in r] for r in rows[1:]])
@@ -106,16 +91,7 @@ def test_one_fmu_system_equals_fmpy_simulate_fmu(tmp_path):
 def build_lag_fmu(tmp_path):
     script = tmp_path / "lag.py"
     script.write_text(LAG_SCRIPT)
-    out = subprocess.run(
-        [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path)],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-    )
-    assert out.returncode == 0, out.stdout + out.stderr
-    fmu = tmp_path / "Lag.fmu"
-    assert fmu.exists()
-    return str(fmu)
+    return build_pythonfmu(script, tmp_path, "Lag")
 
 
 def fmpy_gauss_seidel(osc_path, lag_path, h, n_steps, lag_params):

@@ -20,10 +20,8 @@ The Python master re-implements cosim's semantics (orchestrator/src/master.rs) i
 Env: FMU_DIR (packaged FMUs), COSIM_BIN (release `cosim`, default target/release/cosim)."""
 import csv
 import json
-import os
 import pathlib
 import re
-import subprocess
 import time
 
 import numpy as np
@@ -31,9 +29,8 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2Real, fmi2ValueReference
 
-from conftest import ROOT, fmu_path
+from conftest import ROOT, cosim_run, fmu_path
 
-COSIM_BIN = pathlib.Path(os.environ.get("COSIM_BIN", ROOT / "target" / "release" / "cosim"))
 EXAMPLE = ROOT / "examples" / "high_pier_8ms_80kmh.json"
 ORDER = ["wind", "vehicle", "track", "bridge"]
 # docs/coupling.md and docs/vehicle.md: explicit exchange of the stiff wheel–rail contact needs
@@ -66,12 +63,6 @@ RECORD = [
 INIT_RHO, INIT_FILTER, INIT_MAX = 1e-13, 1e-6, 100
 
 
-def cosim_bin():
-    if not COSIM_BIN.exists():
-        pytest.fail(f"{COSIM_BIN} is missing: build it with `cargo build --release -p cosim`")
-    return str(COSIM_BIN)
-
-
 def gauss_seidel_system():
     system = json.loads(EXAMPLE.read_text())
     for name, spec in system["fmus"].items():
@@ -88,9 +79,8 @@ def run_cosim(system, tmp_path):
     path = tmp_path / "gs.json"
     path.write_text(json.dumps(system, indent=2))
     t0 = time.perf_counter()
-    out = subprocess.run([cosim_bin(), "run", "-q", str(path)], capture_output=True, text=True)
+    cosim_run(path)
     wall = time.perf_counter() - t0
-    assert out.returncode == 0, out.stderr
     with open(tmp_path / "gs.csv") as f:
         rows = list(csv.reader(f))
     sidecar = json.loads((tmp_path / "gs.csv.json").read_text())

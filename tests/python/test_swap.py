@@ -9,19 +9,15 @@ history against Frýba's modal series for constant forces moving over a simply s
 Env: FMU_DIR (packaged FMUs), COSIM_BIN (release `cosim`, default target/release/cosim)."""
 import csv
 import json
-import os
 import pathlib
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from conftest import ROOT, fmu_path
+from conftest import ROOT, build_pythonfmu, cosim_run, fmu_path
 
-COSIM_BIN = pathlib.Path(os.environ.get("COSIM_BIN", ROOT / "target" / "release" / "cosim"))
 EXAMPLE = ROOT / "examples" / "moving_load_80kmh.json"
 SCRIPT = ROOT / "examples" / "moving_load" / "moving_load.py"
 
@@ -37,27 +33,11 @@ L, EI, MASS, ZETA = 30.0, 34.5e9 * 2.09, 18_400.0 + 2 * 60.64, 0.02
 PIER_EA, PIER_H = 3.25e10 * 7.60, 50.0
 
 
-def cosim_bin():
-    if not COSIM_BIN.exists():
-        pytest.fail(f"{COSIM_BIN} is missing: build it with `cargo build --release -p cosim`")
-    return str(COSIM_BIN)
-
-
 @pytest.fixture(scope="module")
 def moving_load(tmp_path_factory):
     """examples/moving_load/moving_load.py built with pythonfmu (state handling on, which cosim's
     iterative algorithm needs)."""
-    out = tmp_path_factory.mktemp("moving_load")
-    r = subprocess.run(
-        [sys.executable, "-m", "pythonfmu", "build", "-f", str(SCRIPT), "-d", str(out), "--handle-state"],
-        capture_output=True,
-        text=True,
-        cwd=out,
-    )
-    assert r.returncode == 0, r.stdout + r.stderr
-    fmu = out / "moving_load.fmu"
-    assert fmu.exists()
-    return str(fmu)
+    return build_pythonfmu(SCRIPT, tmp_path_factory.mktemp("moving_load"), "moving_load", "--handle-state")
 
 
 def example_system(moving_load):
@@ -72,11 +52,7 @@ def run_cosim(system, tmp_path, name):
     path = tmp_path / f"{name}.json"
     system["output"]["path"] = f"{name}.csv"
     path.write_text(json.dumps(system, indent=2))
-    env = dict(os.environ)
-    # The embedded interpreter of pythonfmu FMUs is found through this Python (docs/cosim.md §6).
-    env.setdefault("COSIM_PYTHON", sys.executable)
-    out = subprocess.run([cosim_bin(), "run", "-q", str(path)], capture_output=True, text=True, env=env)
-    assert out.returncode == 0, out.stderr
+    cosim_run(path)
     with open(tmp_path / f"{name}.csv") as f:
         rows = list(csv.reader(f))
     data = np.array([[float(v) for v in r] for r in rows[1:]])
