@@ -55,16 +55,7 @@ impl Table {
 
     /// Sample spacing, s, checked to be uniform within 1e-6 relative.
     pub fn dt(&self) -> Result<f64, String> {
-        if self.time.len() < 2 {
-            return Err("fewer than two samples".into());
-        }
-        let dt = (self.time[self.time.len() - 1] - self.time[0]) / (self.time.len() - 1) as f64;
-        for w in self.time.windows(2) {
-            if ((w[1] - w[0]) - dt).abs() > 1e-6 * dt {
-                return Err(format!("non-uniform sampling near t = {}", w[0]));
-            }
-        }
-        Ok(dt)
+        uniform_spacing(&self.time)
     }
 
     /// The column `name`, if present.
@@ -74,8 +65,14 @@ impl Table {
 
     /// Columns `prefix[1]suffix`, `prefix[2]suffix`, … while they exist.
     pub fn indexed(&self, prefix: &str, suffix: &str) -> Vec<Vec<f64>> {
+        self.indexed_rows(prefix, suffix, self.time.len())
+    }
+
+    /// [`Table::indexed`], the first `n` rows of each.
+    fn indexed_rows(&self, prefix: &str, suffix: &str, n: usize) -> Vec<Vec<f64>> {
         (1..)
-            .map_while(|i| self.col(&format!("{prefix}[{i}]{suffix}")).cloned())
+            .map_while(|i| self.col(&format!("{prefix}[{i}]{suffix}")))
+            .map(|c| c[..n].to_vec())
             .collect()
     }
 
@@ -86,38 +83,51 @@ impl Table {
         // cosim writes the last step even when it is not on the `every` grid (a stop the step
         // does not divide, or an odd number of steps with every = 2): that one shorter last
         // interval is left out, the signals are on one uniform grid.
-        let n = self.time.len();
+        let mut n = self.time.len();
         if n >= 3 {
             let first = self.time[1] - self.time[0];
             let last = self.time[n - 1] - self.time[n - 2];
             if last < first * (1.0 - 1e-6) {
-                let mut t = self.clone();
-                t.truncate_after(self.time[n - 2]);
-                return t.signals(vehicle, bridge);
+                n -= 1;
             }
         }
         let v = |s: &str| format!("{vehicle}.{s}");
         let b = |s: &str| format!("{bridge}.{s}");
-        let pl = self.indexed(&v("contact"), ".L.P");
-        let pr = self.indexed(&v("contact"), ".R.P");
-        let ql = self.indexed(&v("contact"), ".L.Q");
-        let qr = self.indexed(&v("contact"), ".R.Q");
+        let cols = |prefix: &str, suffix: &str| self.indexed_rows(prefix, suffix, n);
+        let pl = cols(&v("contact"), ".L.P");
+        let pr = cols(&v("contact"), ".R.P");
+        let ql = cols(&v("contact"), ".L.Q");
+        let qr = cols(&v("contact"), ".R.Q");
         if pl.len() != pr.len() || ql.len() != qr.len() {
             return Err("left and right contact columns do not match".into());
         }
         Ok(Signals {
-            dt: self.dt()?,
+            dt: uniform_spacing(&self.time[..n])?,
             p: pl.into_iter().zip(pr).map(|(l, r)| [l, r]).collect(),
             q: ql.into_iter().zip(qr).map(|(l, r)| [l, r]).collect(),
             p_static: None,
-            floor_ay: self.indexed(&v("floor"), ".ay"),
-            floor_az: self.indexed(&v("floor"), ".az"),
-            span_uy: self.indexed(&b("span"), ".mid.uy"),
-            span_ay: self.indexed(&b("span"), ".mid.ay"),
-            pier_uy: self.indexed(&b("pier"), ".top.uy"),
-            pier_ay: self.indexed(&b("pier"), ".top.ay"),
+            floor_ay: cols(&v("floor"), ".ay"),
+            floor_az: cols(&v("floor"), ".az"),
+            span_uy: cols(&b("span"), ".mid.uy"),
+            span_ay: cols(&b("span"), ".mid.ay"),
+            pier_uy: cols(&b("pier"), ".top.uy"),
+            pier_ay: cols(&b("pier"), ".top.ay"),
         })
     }
+}
+
+/// Spacing of the samples `time`, s, checked to be uniform within 1e-6 relative.
+fn uniform_spacing(time: &[f64]) -> Result<f64, String> {
+    if time.len() < 2 {
+        return Err("fewer than two samples".into());
+    }
+    let dt = (time[time.len() - 1] - time[0]) / (time.len() - 1) as f64;
+    for w in time.windows(2) {
+        if ((w[1] - w[0]) - dt).abs() > 1e-6 * dt {
+            return Err(format!("non-uniform sampling near t = {}", w[0]));
+        }
+    }
+    Ok(dt)
 }
 
 #[cfg(test)]
