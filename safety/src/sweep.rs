@@ -384,17 +384,19 @@ impl Sweep {
         };
         let started = std::time::Instant::now();
         let system = System::from_spec(&self.base_file, spec, &overrides)?;
-        let (evaluation, stopped) = match cosim::run::run(&system, false) {
-            Ok(_) => (self.evaluate_csv(&csv, None)?, None),
+        let run = cosim::run::run(&system, false);
+        let table = Table::read(&csv).map_err(|e| anyhow!(e));
+        let (table, stopped) = match run {
+            Ok(_) => (table?, None),
             Err(e) => {
-                let e = anyhow!("case {id}: {}", first_line(&e));
-                let stopped = self.stopped_run(&csv).context(e)?;
-                (
-                    self.evaluate_csv(&csv, Some(stopped.evaluated_until))?,
-                    Some(stopped),
-                )
+                let why = format!("case {id}: {}", first_line(&e));
+                let mut table = table.context(why.clone())?;
+                let stopped = self.stopped_run(&table, &csv).context(why)?;
+                table.truncate_after(stopped.evaluated_until);
+                (table, Some(stopped))
             }
         };
+        let evaluation = self.evaluate_table(&table)?;
         let r = CaseResult {
             id: id.clone(),
             parameters: case.clone(),
@@ -435,8 +437,7 @@ impl Sweep {
 
     /// What a run that stopped early left: the last time in its CSV and, from its sidecar, the
     /// start of its trailing non-converged steps; fails when too little of it is reliable.
-    fn stopped_run(&self, csv: &Path) -> Result<Stopped> {
-        let table = Table::read(csv).map_err(|e| anyhow!(e))?;
+    fn stopped_run(&self, table: &Table, csv: &Path) -> Result<Stopped> {
         let at = *table
             .time
             .last()
@@ -463,14 +464,9 @@ impl Sweep {
         })
     }
 
-    /// The indices of a results CSV with this sweep's analysis settings, of the rows up to
-    /// `until` (s) if given.
-    pub fn evaluate_csv(&self, csv: &Path, until: Option<f64>) -> Result<Evaluation> {
+    /// The indices of a results table with this sweep's analysis settings.
+    pub fn evaluate_table(&self, table: &Table) -> Result<Evaluation> {
         let a = &self.spec.analysis;
-        let mut table = Table::read(csv).map_err(|e| anyhow!(e))?;
-        if let Some(t) = until {
-            table.truncate_after(t);
-        }
         let signals = table
             .signals(&a.vehicle, &a.bridge)
             .map_err(|e| anyhow!(e))?;
