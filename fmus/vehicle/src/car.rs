@@ -10,7 +10,7 @@
 //! Nominal positions are the loaded static configuration: spring preloads carry the weight
 //! there, and initialization removes the remaining imbalance (contact compression).
 
-use crate::geometry::ContactTable;
+use crate::geometry::{ContactTable, WheelContact};
 use crate::params::{G, VehicleParams};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -85,6 +85,41 @@ pub struct RailInput {
     pub vy: f64,
     /// Roll rate, rad/s.
     pub vroll: f64,
+}
+
+/// Creepages (ξx, ξy, ξsp) of one wheel: longitudinal and lateral (in the contact plane,
+/// dimensionless) and spin (1/m), from the slip velocity of the wheel's material point at the
+/// contact relative to the rail, divided by the speed V. `c` is the table's contact, `sg`
+/// +1 for wheel L and −1 for R, `(speed, r0)` V (m/s) and the centred rolling radius (m),
+/// `(phi, psi)` the wheelset's roll and yaw (rad), `rates` its velocities (ẋ, ẏ, ż, φ̇, β̇, ψ̇)
+/// (m/s, rad/s; β̇ the spin rate's deviation from V/r₀), `rail` the rail's motion there.
+///
+/// The contact point lies at d = (x_c, a, −r) from the wheelset centre, x_c = lead · sin ψ,
+/// and the material point moves at v + ω × d with the spin Ω = V/r₀ + β̇ about the yawed,
+/// rolled axle (−ψ, 1, φ): the yaw turns part of the rolling velocity sideways (−Ω r ψ) and,
+/// at the lead, also points it down (−Ω x_c). On a steep flange that second share is the
+/// larger one: the yaw's lateral creepage is ψ/cos δ, not ψ cos δ (test
+/// `yaw_creepage_on_a_steep_cone_is_psi_over_cos_delta`).
+pub fn creepages(
+    c: &WheelContact,
+    sg: f64,
+    (speed, r0): (f64, f64),
+    (phi, psi): (f64, f64),
+    [dx, dy, dz, dphi, dbeta, dpsi]: [f64; 6],
+    rail: &RailInput,
+) -> [f64; 3] {
+    let (sd, cd) = c.delta.sin_cos();
+    let omega = speed / r0;
+    let xc = c.lead * psi.sin();
+    let spin = omega + dbeta;
+    let sx = dx + speed * (1.0 - c.r / r0) - c.r * dbeta - c.a * dpsi;
+    let sy = dy + c.r * dphi - speed * psi * c.r / r0 + (omega * phi + dpsi) * xc - rail.vy;
+    let sz = dz + c.a * dphi - omega * psi * c.a - spin * xc - rail.vz;
+    [
+        sx / speed,
+        (sy * cd + sz * sg * sd) / speed,
+        (-sg * sd * spin + cd * dpsi) / speed,
+    ]
 }
 
 /// All inputs of the car for one force evaluation.
@@ -433,7 +468,7 @@ impl Car {
             // mean of the rails put the flanging wheel on the wrong part of its flange (and
             // lifted it by the table's centre-height rise there). At nominal gauge both rows
             // are the same one.
-            let (row, off) = self.table.at(y - rl.y);
+            let (row, off) = self.table.at(y - rl.y, psi);
             let c = &row.w[s];
             let dphi0 = phi - row.phi0;
             let sg = if s == 0 { 1.0 } else { -1.0 };
@@ -455,18 +490,20 @@ impl Car {
             let tan = [0.0, cd, sg * sd];
             let mut f = [nrm[0] * n, nrm[1] * n, nrm[2] * n];
             let mut mz = 0.0;
+            // The yawed wheel touches the rail ahead of (or behind) its centre (trace line).
+            let xc = c.lead * psi.sin();
             if n > 0.0 {
                 let n13 = n.cbrt();
                 let n23 = n13 * n13;
                 let (f11, f22, f23, f33) = (c.c11 * n23, c.c22 * n23, c.c23 * n, c.c33 * n23 * n23);
-                // Slip velocity of the wheel material point relative to the rail at the
-                // contact (wheelset spin V/r₀ + β̇, yaw ψ turns part of it sideways).
-                let sx = dx + vel * (1.0 - c.r / r0e) - c.r * dbeta - c.a * dpsi;
-                let sy = dy + c.r * dphi - vel * psi * c.r / r0e - rl.vy;
-                let sz = dz + c.a * dphi - rl.vz;
-                let xi_x = sx / vel;
-                let xi_y = (sy * tan[1] + sz * tan[2]) / vel;
-                let xi_sp = (-sg * sd * (self.omega + dbeta) + cd * dpsi) / vel;
+                let [xi_x, xi_y, xi_sp] = creepages(
+                    c,
+                    sg,
+                    (vel, r0e),
+                    (phi, psi),
+                    [dx, dy, dz, dphi, dbeta, dpsi],
+                    rl,
+                );
                 let fx = -f11 * xi_x;
                 let fy = -f22 * xi_y - f23 * xi_sp;
                 let m_z = f23 * xi_y - f33 * xi_sp;
@@ -479,7 +516,7 @@ impl Car {
             }
             let (uw, _) = self.motion(BodyRef::Rigid(w), q);
             let gw = add(self.g_nom[w], uw);
-            let at = add(gw, [0.0, c.a, -c.r]);
+            let at = add(gw, [xc, c.a, -c.r]);
             self.apply(
                 BodyRef::Rigid(w),
                 q,

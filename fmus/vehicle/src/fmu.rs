@@ -459,8 +459,9 @@ impl Model for Vehicle {
         }
         if off && !self.warned {
             ctx.warn(&format!(
-                "a wheelset left the contact table (|y| > {} m) at t = {:.4} s: derailment, results beyond are not meaningful",
+                "a wheelset left the contact table (|y| > {} m or |yaw| > {} rad) at t = {:.4} s: derailment, results beyond are not meaningful",
                 crate::TABLE_Y_MAX,
+                crate::TABLE_YAW[crate::TABLE_YAW.len() - 1],
                 self.time
             ));
             self.warned = true;

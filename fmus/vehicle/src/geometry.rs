@@ -13,8 +13,15 @@
 //! over a short window ([`PATCH_WINDOW`]) and interpolated C¹, so that the contact forces are
 //! a C¹ function of the shift (the coupled and the explicit integration need that).
 //!
-//! Yaw is not tabulated: at the yaw angles of tangent track (a few mrad) its effect on the
-//! contact point is second order.
+//! Yaw is tabulated in slices of |ψ| (the trace-line method): a yawed wheel touches a rail
+//! that is straight along x not under its axle but where its surface normal is perpendicular
+//! to the rail, ahead of or behind the axle by x_c = −(s + r r′) sin ψ (s the axial position
+//! of the wheel cross-section, r′ = dr/ds its slope). The rail then sees the cross-section
+//! (s cos ψ − r r′ tan ψ sin ψ, −r cos θ) with sin θ = −r′ tan ψ: the vertical-plane problem
+//! is solved with that traced profile. Its changes of the geometry are even in ψ and of
+//! second order (≈ 0.1 mm at 10 mrad on the flange, comparable with the Hertz compression
+//! there), the lead x_c is odd and first order: on the flange (r′ ≈ −tan 60°) it turns the
+//! yaw's lateral creepage from ψ cos δ into the classical ψ / cos δ.
 //!
 //! Frames: track axes (DESIGN.md §4), y to the left. Wheel L and rail L are at +y. Contact
 //! angle δ of wheel L is positive where the contact normal (rail → wheel) leans towards −y
@@ -53,6 +60,10 @@ pub struct WheelContact {
     pub delta: f64,
     /// Lateral offset of the contact point from the rail centreline (+y), m.
     pub e: f64,
+    /// Lead arm: the contact point lies x_c = `lead` · sin ψ ahead of the wheelset centre
+    /// (track axes, m), ψ the wheelset yaw (trace line; −a on a cone of zero slope, where it
+    /// is only the yaw's rotation of the contact point about the centre).
+    pub lead: f64,
     /// Relative curvature A in the rolling direction, 1/m.
     pub ax: f64,
     /// Relative curvature B in the lateral direction (clamped ≥ 0.05), 1/m.
@@ -81,11 +92,14 @@ pub struct ContactRow {
     pub w: [WheelContact; 2],
 }
 
-/// The contact geometry table of a pair.
+/// The contact geometry table of a pair: slices at the yaw angles |ψ| = `yaw[j]`, each with
+/// rows against the lateral shift.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ContactTable {
-    /// Rows at y = y_min + i·dy.
-    pub rows: Vec<ContactRow>,
+    /// Yaw angles |ψ| of the slices, rad, ascending from 0.
+    pub yaw: Vec<f64>,
+    /// `slices[j][i]`: the row at y = y_min + i·dy and |ψ| = yaw[j].
+    pub slices: Vec<Vec<ContactRow>>,
     /// First tabulated lateral shift, m.
     pub y_min: f64,
     /// Spacing of the rows, m.
@@ -167,37 +181,86 @@ impl PairSpec {
         )
     }
 
-    /// Builds the table for shifts |y| ≤ `y_max` (m) at spacing `dy` (m), smoothed over the
-    /// contact-patch window ±[`PATCH_WINDOW`] (see [`ContactTable::smoothed`]).
-    pub fn table(&self, y_max: f64, dy: f64) -> ContactTable {
-        self.raw_table(y_max, dy).smoothed(PATCH_WINDOW)
+    /// Builds the table for shifts |y| ≤ `y_max` (m) at spacing `dy` (m) and the yaw angles
+    /// |ψ| = `yaw` (rad, ascending from 0), smoothed in y over the contact-patch window
+    /// ±[`PATCH_WINDOW`] (see [`ContactTable::smoothed`]).
+    pub fn table(&self, y_max: f64, dy: f64, yaw: &[f64]) -> ContactTable {
+        self.raw_table(y_max, dy, yaw).smoothed(PATCH_WINDOW)
     }
 
-    /// The unsmoothed rigid single-point table (|y| ≤ `y_max`, spacing `dy`, m): where tread
-    /// and flange compete its contact point jumps within one row interval.
-    pub fn raw_table(&self, y_max: f64, dy: f64) -> ContactTable {
+    /// The unsmoothed rigid single-point table (|y| ≤ `y_max`, spacing `dy`, m; slices at
+    /// |ψ| = `yaw`, rad): where tread and flange compete its contact point jumps within one
+    /// row interval. The slices are solved in parallel.
+    pub fn raw_table(&self, y_max: f64, dy: f64, yaw: &[f64]) -> ContactTable {
+        assert!(
+            !yaw.is_empty() && yaw[0] == 0.0 && yaw.windows(2).all(|w| w[1] > w[0]),
+            "yaw slices must ascend from 0"
+        );
         let (yc, rail) = self.left_rail();
-        let wheel = self.wheel.samples(5e-5);
         let n = (2.0 * y_max / dy).round() as usize;
-        let e_star = self.e / (2.0 * (1.0 - self.nu * self.nu));
-        let g_s = self.e / (2.0 * (1.0 + self.nu));
-        let mut rows = Vec::with_capacity(n + 1);
-        for i in 0..=n {
-            let y = -y_max + i as f64 * dy;
-            rows.push(self.solve(y, yc, &rail, &wheel, e_star, g_s));
-        }
-        let mid = rows[n / 2];
-        let z_ref = mid.z0;
-        for r in rows.iter_mut() {
-            r.z0 -= z_ref;
+        let slice = |psi: f64| -> Vec<ContactRow> {
+            let orig = self.wheel.samples(SAMPLE_STEP);
+            let wheel = self.traced_samples(&orig, psi);
+            let mut rows = Vec::with_capacity(n + 1);
+            let mut phi = 0.0;
+            for i in 0..=n {
+                let y = -y_max + i as f64 * dy;
+                let row = self.solve(y, psi, phi, yc, &rail, (&orig, &wheel));
+                phi = row.phi0;
+                rows.push(row);
+            }
+            rows
+        };
+        let mut slices: Vec<Vec<ContactRow>> = std::thread::scope(|sc| {
+            let jobs: Vec<_> = yaw
+                .iter()
+                .map(|&psi| sc.spawn(move || slice(psi)))
+                .collect();
+            jobs.into_iter()
+                .map(|j| j.join().expect("contact slice"))
+                .collect()
+        });
+        // Heights relative to the centred, unyawed wheelset (the yawed one sits higher).
+        let mid = slices[0][n / 2];
+        for r in slices.iter_mut().flatten() {
+            r.z0 -= mid.z0;
         }
         ContactTable {
-            rows,
+            yaw: yaw.to_vec(),
+            slices,
             y_min: -y_max,
             dy,
             b0: 0.5 * (mid.w[0].a - mid.w[1].a),
             r0: 0.5 * (mid.w[0].r + mid.w[1].r),
         }
+    }
+
+    /// Radius (m) of the left wheel at η (m from the wheelset centre) and its slope dr/dη.
+    fn radius(&self, eta: f64) -> (f64, f64) {
+        let tape = self.wheel.tape();
+        let f = |e: f64| self.wheel.radius_at_s(e - tape);
+        let h = 1e-6;
+        (f(eta), (f(eta + h) - f(eta - h)) / (2.0 * h))
+    }
+
+    /// The left wheel's cross-section at η as the rail sees it when the wheelset is yawed by
+    /// ψ (trace line, module doc): (lateral position along the unyawed axle, depth below the
+    /// axle), m.
+    fn traced(&self, eta: f64, psi: f64) -> (f64, f64) {
+        if psi == 0.0 {
+            return (eta, self.radius(eta).0);
+        }
+        let (r, r1) = self.radius(eta);
+        let sin_t = (-r1 * psi.tan()).clamp(-0.9, 0.9);
+        (
+            eta * psi.cos() + r * sin_t * psi.sin(),
+            r * (1.0 - sin_t * sin_t).sqrt(),
+        )
+    }
+
+    /// The samples `orig` (η, r) of the left wheel, traced for yaw ψ (same indices).
+    fn traced_samples(&self, orig: &[(f64, f64)], psi: f64) -> Vec<(f64, f64)> {
+        orig.iter().map(|&(eta, _)| self.traced(eta, psi)).collect()
     }
 
     /// Minimum vertical gap of wheel `side` (0 = L, 1 = R) for axle centre at height 0, shift
@@ -238,24 +301,73 @@ impl PairSpec {
         (g0 - 0.25 * (gm - gp) * t, k, t)
     }
 
-    fn solve(
-        &self,
-        y: f64,
-        yc: f64,
-        rail: &RailSurface,
-        wheel: &[(f64, f64)],
-        e_star: f64,
-        g_s: f64,
-    ) -> ContactRow {
+    /// The roll at which both wheels touch: the root of gap_L − gap_R (increasing in φ),
+    /// bracketed around `guess` (rad) and refined by the Illinois false-position method
+    /// (a handful of gap evaluations instead of a fixed bisection over the whole range).
+    fn contact_roll(&self, y: f64, guess: f64, rail: &RailSurface, wheel: &[(f64, f64)]) -> f64 {
         let f = |phi: f64| {
             self.min_gap(0, y, phi, rail, wheel).0 - self.min_gap(1, y, phi, rail, wheel).0
         };
-        let (mut lo, mut hi) = (-0.05, 0.05);
-        for _ in 0..48 {
-            let mid = 0.5 * (lo + hi);
-            if f(mid) < 0.0 { lo = mid } else { hi = mid }
+        let (mut lo, mut hi) = (guess - 1e-3, guess + 1e-3);
+        let (mut flo, mut fhi) = (f(lo), f(hi));
+        let mut width = 1e-3;
+        while (flo > 0.0 || fhi < 0.0) && width < 0.05 {
+            width *= 4.0;
+            if flo > 0.0 {
+                (hi, fhi) = (lo, flo);
+                lo = guess - width;
+                flo = f(lo);
+            } else {
+                (lo, flo) = (hi, fhi);
+                hi = guess + width;
+                fhi = f(hi);
+            }
         }
-        let phi = 0.5 * (lo + hi);
+        let mut side = 0;
+        for _ in 0..100 {
+            if hi - lo < 1e-15 || flo == 0.0 || fhi == 0.0 {
+                break;
+            }
+            let mut m = (lo * fhi - hi * flo) / (fhi - flo);
+            if !(m > lo && m < hi) {
+                m = 0.5 * (lo + hi);
+            }
+            let fm = f(m);
+            if fm < 0.0 {
+                (lo, flo) = (m, fm);
+                if side == -1 {
+                    fhi *= 0.5;
+                }
+                side = -1;
+            } else {
+                (hi, fhi) = (m, fm);
+                if side == 1 {
+                    flo *= 0.5;
+                }
+                side = 1;
+            }
+        }
+        if flo == 0.0 {
+            lo
+        } else if fhi == 0.0 {
+            hi
+        } else {
+            0.5 * (lo + hi)
+        }
+    }
+
+    fn solve(
+        &self,
+        y: f64,
+        psi: f64,
+        guess: f64,
+        yc: f64,
+        rail: &RailSurface,
+        (orig, wheel): (Samples, Samples),
+    ) -> ContactRow {
+        let e_star = self.e / (2.0 * (1.0 - self.nu * self.nu));
+        let g_s = self.e / (2.0 * (1.0 + self.nu));
+        let phi = self.contact_roll(y, guess, rail, wheel);
         let (gl, _, _) = self.min_gap(0, y, phi, rail, wheel);
         let mut row = ContactRow {
             y,
@@ -264,17 +376,26 @@ impl PairSpec {
             w: [WheelContact::default(); 2],
         };
         let (sp, cp) = phi.sin_cos();
+        let h = orig[1].0 - orig[0].0;
         for side in 0..2 {
             let sg = if side == 0 { 1.0 } else { -1.0 };
             let (_, k, t) = self.min_gap(side, y, phi, rail, wheel);
-            let h = wheel[1].0 - wheel[0].0;
-            // S of the contact point on the left-wheel profile (mirror for R)
-            let eta_l = wheel[k].0 + t * h;
-            let tape = wheel[0].0 - self.wheel_s0();
-            let rad = |eta: f64| self.wheel.radius_at_s(eta - tape);
-            let (r1, r2) = deriv(&rad, eta_l, 2e-5);
-            let r = rad(eta_l);
-            let eta = sg * eta_l;
+            // η of the contact point on the left-wheel profile (mirror for R), before tracing.
+            let eta_l = orig[k].0 + t * h;
+            // Slope and curvature of the traced section r_t(η_t), parametric in η.
+            let d = 2e-5;
+            let (xm, ym) = self.traced(eta_l - d, psi);
+            let (x0, y0) = self.traced(eta_l, psi);
+            let (xp, yp) = self.traced(eta_l + d, psi);
+            let (x1, y1) = ((xp - xm) / (2.0 * d), (yp - ym) / (2.0 * d));
+            let (x2, y2) = (
+                (xp - 2.0 * x0 + xm) / (d * d),
+                (yp - 2.0 * y0 + ym) / (d * d),
+            );
+            let r1 = y1 / x1;
+            let r2 = (x1 * y2 - y1 * x2) / (x1 * x1 * x1);
+            let r = y0;
+            let eta = sg * x0;
             let a = eta * cp + r * sp;
             // Wheel surface slope dZ/dY in track axes: local slope ∓r′ rotated by the roll.
             let local = if side == 0 { -r1 } else { r1 };
@@ -282,7 +403,7 @@ impl PairSpec {
             let delta = if side == 0 { slope_angle } else { -slope_angle };
             // Contact point on the rail in rail coordinates (undo mirror, shift, rotation).
             let yy = y + a;
-            let zz = eta * sp - r * cp - row.z0 * 0.0;
+            let zz = eta * sp - r * cp;
             let yl = sg * yy - yc;
             let zl = zz + row.z0; // height relative to rail top
             let (s, c) = self.cant.sin_cos();
@@ -296,11 +417,14 @@ impl PairSpec {
             let (ea, eb) = hertz_ellipse(ax, ay, 1.0, e_star);
             let cc = kalker_c(ea, eb, self.nu);
             let ab = ea * eb;
+            // x_c = −(s + r dr/ds) sin ψ with s = ±η on the L/R wheel (module doc).
+            let (rt, rp) = self.radius(eta_l);
             row.w[side] = WheelContact {
                 a,
                 r,
                 delta,
                 e: sg * yl,
+                lead: -sg * (eta_l + rt * rp),
                 ax,
                 ay,
                 c11: g_s * ab * cc[0],
@@ -311,14 +435,13 @@ impl PairSpec {
         }
         row
     }
-
-    fn wheel_s0(&self) -> f64 {
-        match self.wheel {
-            WheelProfile::S1002 { .. } => -0.0699,
-            WheelProfile::Cone { .. } => -0.030,
-        }
-    }
 }
+
+/// Wheel profile samples (η, r), m.
+type Samples<'a> = &'a [(f64, f64)];
+
+/// Spacing (m) at which the wheel profile is sampled for the contact search.
+const SAMPLE_STEP: f64 = 5e-5;
 
 /// Half-width (m) of the lateral window over which the table is smoothed: the rigid
 /// single-point contact jumps where tread and flange compete (S1002/60E1: at |y| ≈ 0.25 mm
@@ -330,7 +453,7 @@ impl PairSpec {
 pub const PATCH_WINDOW: f64 = 2e-4;
 
 /// Number of table quantities packed by [`pack`].
-const NQ: usize = 22;
+const NQ: usize = 24;
 
 fn pack(r: &ContactRow) -> [f64; NQ] {
     let mut o = [0.0; NQ];
@@ -338,8 +461,8 @@ fn pack(r: &ContactRow) -> [f64; NQ] {
     o[1] = r.phi0;
     for s in 0..2 {
         let c = &r.w[s];
-        o[2 + 10 * s..12 + 10 * s].copy_from_slice(&[
-            c.a, c.r, c.delta, c.e, c.ax, c.ay, c.c11, c.c22, c.c23, c.c33,
+        o[2 + 11 * s..13 + 11 * s].copy_from_slice(&[
+            c.a, c.r, c.delta, c.e, c.lead, c.ax, c.ay, c.c11, c.c22, c.c23, c.c33,
         ]);
     }
     o
@@ -347,18 +470,19 @@ fn pack(r: &ContactRow) -> [f64; NQ] {
 
 fn unpack(y: f64, o: &[f64; NQ]) -> ContactRow {
     let wc = |s: usize| {
-        let f = &o[2 + 10 * s..12 + 10 * s];
+        let f = &o[2 + 11 * s..13 + 11 * s];
         WheelContact {
             a: f[0],
             r: f[1],
             delta: f[2],
             e: f[3],
-            ax: f[4],
-            ay: f[5],
-            c11: f[6],
-            c22: f[7],
-            c23: f[8],
-            c33: f[9],
+            lead: f[4],
+            ax: f[5],
+            ay: f[6],
+            c11: f[7],
+            c22: f[8],
+            c23: f[9],
+            c33: f[10],
         }
     };
     ContactRow {
@@ -370,28 +494,54 @@ fn unpack(y: f64, o: &[f64; NQ]) -> ContactRow {
 }
 
 impl ContactTable {
-    /// Row at lateral shift `y` (m), clamped to the table range, by cubic Hermite
-    /// interpolation with central-difference slopes (Catmull–Rom: C¹ in y, exact for
-    /// quadratics); the flag says whether it was clamped (the wheelset is beyond the
-    /// tabulated range: derailment).
-    pub fn at(&self, y: f64) -> (ContactRow, bool) {
+    /// Row at lateral shift `y` (m) and wheelset yaw `psi` (rad), clamped to the table
+    /// range; the flag says whether it was clamped (the wheelset is beyond the tabulated
+    /// shift or yaw: derailment). In y, cubic Hermite interpolation with central-difference
+    /// slopes (Catmull–Rom: C¹, exact for quadratics); in ψ, linear in ψ² between slices
+    /// (the geometry is even in ψ and, to leading order, quadratic).
+    pub fn at(&self, y: f64, psi: f64) -> (ContactRow, bool) {
+        let (o, clamped) = self.packed(y, psi.abs());
+        (unpack(y, &o), clamped)
+    }
+
+    fn packed(&self, y: f64, psi: f64) -> ([f64; NQ], bool) {
+        let last = *self.yaw.last().expect("at least one slice");
+        let yaw_clamped = psi > last * (1.0 + 1e-12);
+        let psi = psi.min(last);
+        let j = self.yaw.partition_point(|&p| p <= psi).saturating_sub(1);
+        let (o, clamped) = self.slice_at(j, y);
+        if j + 1 >= self.yaw.len() {
+            return (o, clamped || yaw_clamped);
+        }
+        let (u0, u1) = (self.yaw[j].powi(2), self.yaw[j + 1].powi(2));
+        let w = (psi * psi - u0) / (u1 - u0);
+        if w <= 0.0 {
+            return (o, clamped);
+        }
+        let (p, _) = self.slice_at(j + 1, y);
+        (std::array::from_fn(|i| o[i] + w * (p[i] - o[i])), clamped)
+    }
+
+    /// Catmull–Rom row of slice `j` at shift `y`.
+    fn slice_at(&self, j: usize, y: f64) -> ([f64; NQ], bool) {
+        let rows = &self.slices[j];
         let t = (y - self.y_min) / self.dy;
-        let n = self.rows.len();
+        let n = rows.len();
         let last = (n - 1) as f64;
         let clamped = !(0.0..=last).contains(&t);
         let t = t.clamp(0.0, last - 1e-9);
         let i = t.floor() as usize;
         let w = t - i as f64;
-        let p1 = pack(&self.rows[i]);
-        let p2 = pack(&self.rows[i + 1]);
+        let p1 = pack(&rows[i]);
+        let p2 = pack(&rows[i + 1]);
         // One-sided slopes at the table ends (linear extrapolation of the missing row).
         let p0 = if i > 0 {
-            pack(&self.rows[i - 1])
+            pack(&rows[i - 1])
         } else {
             std::array::from_fn(|j| 2.0 * p1[j] - p2[j])
         };
         let p3 = if i + 2 < n {
-            pack(&self.rows[i + 2])
+            pack(&rows[i + 2])
         } else {
             std::array::from_fn(|j| 2.0 * p2[j] - p1[j])
         };
@@ -405,26 +555,27 @@ impl ContactTable {
             let m2 = 0.5 * (p3[j] - p1[j]);
             h00 * p1[j] + h10 * m1 + h01 * p2[j] + h11 * m2
         });
-        (unpack(y, &o), clamped)
+        (o, clamped)
     }
 
-    /// Piecewise-linear row at `y` (m), clamped to the table range.
-    fn at_linear(&self, y: f64) -> [f64; NQ] {
-        let last = (self.rows.len() - 1) as f64;
+    /// Piecewise-linear row of `rows` at `y` (m), clamped to the table range.
+    fn at_linear(&self, rows: &[ContactRow], y: f64) -> [f64; NQ] {
+        let last = (rows.len() - 1) as f64;
         let t = ((y - self.y_min) / self.dy).clamp(0.0, last - 1e-9);
         let i = t.floor() as usize;
         let w = t - i as f64;
-        let (p, q) = (pack(&self.rows[i]), pack(&self.rows[i + 1]));
+        let (p, q) = (pack(&rows[i]), pack(&rows[i + 1]));
         std::array::from_fn(|j| p[j] + w * (q[j] - p[j]))
     }
 
     /// The table with every quantity (rigid height and roll, contact position, radius,
-    /// angle, curvatures, creep coefficients) convolved in y with the biweight kernel
-    /// K(u) ∝ (1 − (u/h)²)², |u| ≤ `half_width` = h (m), applied to the piecewise-linear
-    /// table: where the rigid contact point jumps, the quantities blend smoothly over ±h,
-    /// the way the load moves across a patch of finite width. The kernel is symmetric and
-    /// normalised, so linear variations pass unchanged and a quadratic one shifts by
-    /// h²/14 times its second derivative. b₀ and r₀ are taken from the smoothed centre row.
+    /// angle, lead, curvatures, creep coefficients) of every yaw slice convolved in y with the
+    /// biweight kernel K(u) ∝ (1 − (u/h)²)², |u| ≤ `half_width` = h (m), applied to the
+    /// piecewise-linear table: where the rigid contact point jumps, the quantities blend
+    /// smoothly over ±h, the way the load moves across a patch of finite width. The kernel
+    /// is symmetric and normalised, so linear variations pass unchanged and a quadratic one
+    /// shifts by h²/14 times its second derivative. Heights are re-referenced to the
+    /// smoothed centre row of the unyawed slice, whose b₀ and r₀ the table reports.
     pub fn smoothed(&self, half_width: f64) -> ContactTable {
         if half_width <= 0.0 {
             return self.clone();
@@ -440,33 +591,36 @@ impl ContactTable {
             })
             .collect();
         let wsum: f64 = nodes.iter().map(|n| n.1).sum();
-        let rows: Vec<ContactRow> = self
-            .rows
+        let mut slices: Vec<Vec<ContactRow>> = self
+            .slices
             .iter()
-            .map(|r| {
-                let mut acc = [0.0; NQ];
-                for &(u, k) in &nodes {
-                    let v = self.at_linear(r.y + u);
-                    for j in 0..NQ {
-                        acc[j] += k * v[j];
-                    }
-                }
-                for a in acc.iter_mut() {
-                    *a /= wsum;
-                }
-                unpack(r.y, &acc)
+            .map(|rows| {
+                rows.iter()
+                    .map(|r| {
+                        let mut acc = [0.0; NQ];
+                        for &(u, k) in &nodes {
+                            let v = self.at_linear(rows, r.y + u);
+                            for j in 0..NQ {
+                                acc[j] += k * v[j];
+                            }
+                        }
+                        for a in acc.iter_mut() {
+                            *a /= wsum;
+                        }
+                        unpack(r.y, &acc)
+                    })
+                    .collect()
             })
             .collect();
-        let mut rows = rows;
-        let z_ref = rows[rows.len() / 2].z0;
-        for r in rows.iter_mut() {
-            r.z0 -= z_ref;
+        let mid = slices[0][slices[0].len() / 2];
+        for r in slices.iter_mut().flatten() {
+            r.z0 -= mid.z0;
         }
-        let mid = rows[rows.len() / 2];
         ContactTable {
             b0: 0.5 * (mid.w[0].a - mid.w[1].a),
             r0: 0.5 * (mid.w[0].r + mid.w[1].r),
-            rows,
+            yaw: self.yaw.clone(),
+            slices,
             y_min: self.y_min,
             dy: self.dy,
         }
@@ -474,7 +628,7 @@ impl ContactTable {
 
     /// Rolling-radius difference r_L − r_R at shift y, m.
     pub fn delta_r(&self, y: f64) -> f64 {
-        let (row, _) = self.at(y);
+        let (row, _) = self.at(y, 0.0);
         row.w[0].r - row.w[1].r
     }
 
@@ -536,7 +690,7 @@ mod tests {
     #[test]
     fn cone_gives_exact_rolling_radius_difference_and_conicity() {
         let gamma = 0.05;
-        let t = cone(gamma).table(0.008, 2e-4);
+        let t = cone(gamma).table(0.008, 2e-4, &[0.0]);
         // Exact for a cone on a crown of radius R: the roll φ = Δr/2b moves the contact by
         // (r₀ + R)φ across the wheel, so Δr = 2y γ/(1 − γ(r₀ + R)/b) (Wickens).
         let gamma = gamma / (1.0 - gamma * (t.r0 + 0.02) / t.b0);
@@ -551,13 +705,13 @@ mod tests {
         let lam = t.equivalent_conicity(0.003);
         assert!((lam - gamma).abs() / gamma < 2e-3, "λe = {lam}");
         // Contact angle of a cone equals atan(γ) on both wheels when centred.
-        let (row, _) = t.at(0.0);
+        let (row, _) = t.at(0.0, 0.0);
         for w in row.w {
             assert!((w.delta - 0.05f64.atan()).abs() < 2e-4, "δ = {}", w.delta);
         }
         // Symmetry: roll is odd and height even in y.
-        let (p, _) = t.at(0.004);
-        let (m, _) = t.at(-0.004);
+        let (p, _) = t.at(0.004, 0.0);
+        let (m, _) = t.at(-0.004, 0.0);
         assert!((p.phi0 + m.phi0).abs() < 1e-7 && (p.z0 - m.z0).abs() < 1e-8);
     }
 
@@ -574,18 +728,147 @@ mod tests {
             e: 2.059e11,
             nu: 0.3,
         };
-        let t = pair.table(0.012, 1e-4);
-        let (row, _) = t.at(0.0);
+        let t = pair.table(0.012, 1e-4, &[0.0]);
+        let (row, _) = t.at(0.0, 0.0);
         assert!((t.b0 - 0.7465).abs() < 0.02, "b0 = {}", t.b0);
         assert!((t.r0 - 0.42).abs() < 0.002, "r0 = {}", t.r0);
         // Tread contact: small contact angles; flange contact near the clearance limit
         // (contact angle above 60°).
         assert!(row.w[0].delta.abs() < 0.1);
-        let (fl, _) = t.at(0.0075);
+        let (fl, _) = t.at(0.0075, 0.0);
         assert!(fl.w[0].delta > 0.8, "flange δ = {}", fl.w[0].delta);
         // New S1002 on 60E1 1:40 at 1435/1360 mm is known for λe(3 mm) in the 0.15–0.2 band;
         // this pair gives 0.177.
         let lam = t.equivalent_conicity(0.003);
         assert!(lam > 0.12 && lam < 0.25, "λe(3 mm) = {lam}");
+    }
+
+    fn s1002_pair() -> PairSpec {
+        PairSpec {
+            wheel: WheelProfile::S1002 {
+                r0: 0.42,
+                tape: 1.360 / 2.0 + 0.07,
+            },
+            rail: RailProfile::R60E1,
+            cant: 1.0f64 / 40.0,
+            gauge: 1.435,
+            e: 2.059e11,
+            nu: 0.3,
+        }
+    }
+
+    /// Minimises f over [a, b] by golden section (f unimodal there); returns (x, f(x)).
+    fn golden(f: &dyn Fn(f64) -> f64, mut a: f64, mut b: f64, iters: usize) -> (f64, f64) {
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+        let (mut fc, mut fd) = (f(c), f(d));
+        for _ in 0..iters {
+            if fc < fd {
+                (b, d, fd) = (d, c, fc);
+                c = b - g * (b - a);
+                fc = f(c);
+            } else {
+                (a, c, fc) = (c, d, fd);
+                d = a + g * (b - a);
+                fd = f(d);
+            }
+        }
+        if fc < fd { (c, fc) } else { (d, fd) }
+    }
+
+    /// The rigid contact of a wheelset at shift y and yaw ψ found without the trace line: the
+    /// wheel surfaces of revolution rotated by R = Rx(φ) Rz(ψ) in full 3D, each searched over
+    /// its axial position and its angle about the axle for the smallest vertical gap to the
+    /// prismatic rail; the roll at which both wheels touch by bisection. Returns (centre
+    /// height, roll, contact x of wheel L and R), m, rad.
+    fn brute_force_contact(pair: &PairSpec, y: f64, psi: f64) -> (f64, f64, [f64; 2]) {
+        let (_, rail) = pair.left_rail();
+        let samples = pair.wheel.samples(5e-5);
+        let h = samples[1].0 - samples[0].0;
+        let (sy, cy) = psi.sin_cos();
+        // Vertical gap and x of the point of wheel `sg` at axial η, angle θ, roll φ.
+        let point = |sg: f64, eta: f64, th: f64, phi: f64| {
+            let r = pair.radius(eta).0;
+            let (bx, by, bz) = (r * th.sin(), sg * eta, -r * th.cos());
+            let (x1, y1) = (bx * cy - by * sy, bx * sy + by * cy);
+            let (sp, cp) = phi.sin_cos();
+            let (y2, z2) = (y1 * cp - bz * sp, y1 * sp + bz * cp);
+            (z2 - rail.at(sg * (y + y2)), x1)
+        };
+        let best_theta =
+            |sg: f64, eta: f64, phi: f64| golden(&|th| point(sg, eta, th, phi).0, -0.12, 0.12, 60);
+        let wheel_gap = |sg: f64, phi: f64| -> (f64, f64) {
+            let mut best = (f64::MAX, 0.0);
+            for &(eta, _) in &samples {
+                let (_, g) = best_theta(sg, eta, phi);
+                if g < best.0 {
+                    best = (g, eta);
+                }
+            }
+            let (eta, g) = golden(&|e| best_theta(sg, e, phi).1, best.1 - h, best.1 + h, 40);
+            let (th, _) = best_theta(sg, eta, phi);
+            (g, point(sg, eta, th, phi).1)
+        };
+        let (mut lo, mut hi) = (-0.05, 0.05);
+        for _ in 0..40 {
+            let m = 0.5 * (lo + hi);
+            if wheel_gap(1.0, m).0 < wheel_gap(-1.0, m).0 {
+                lo = m
+            } else {
+                hi = m
+            }
+        }
+        let phi = 0.5 * (lo + hi);
+        let (gl, xl) = wheel_gap(1.0, phi);
+        let (_, xr) = wheel_gap(-1.0, phi);
+        (-gl, phi, [xl, xr])
+    }
+
+    /// The traced (yawed) table against the full 3D search on S1002/60E1, on the tread and on
+    /// the flange, at 10 and 20 mrad: heights within 0.2 µm, roll within 0.2 µrad, contact x
+    /// (lead · sin ψ) within 0.05 mm — while the yaw itself changes the flange height by 20
+    /// and 72 µm and moves the contact by millimetres, so a table without yaw fails.
+    /// Measured: heights within 4e-8 m, roll 5e-8 rad, contact x 23 µm (flange, 20 mrad).
+    #[test]
+    fn yawed_contact_matches_a_brute_force_3d_search() {
+        let pair = s1002_pair();
+        let yaw = [0.0, 0.01, 0.02];
+        let t = pair.raw_table(0.008, 1e-4, &yaw);
+        let (z_ref, _, _) = brute_force_contact(&pair, 0.0, 0.0);
+        let mut yaw_effect = 0.0f64;
+        for y in [0.003f64, 0.007] {
+            let i = ((y + 0.008) / 1e-4).round() as usize;
+            for (j, &psi) in yaw.iter().enumerate().skip(1) {
+                let row = t.slices[j][i];
+                let (z, phi, xc) = brute_force_contact(&pair, y, psi);
+                let dz = row.z0 - (z - z_ref);
+                let lead = [row.w[0].lead * psi.sin(), row.w[1].lead * psi.sin()];
+                println!(
+                    "y {y} ψ {psi}: z0 − z0(ψ = 0) {:.3e} m, off by {dz:.1e}; φ0 off by {:.1e}; \
+                     x_c L {:.3e} off by {:.1e}, R {:.3e} off by {:.1e} m",
+                    row.z0 - t.slices[0][i].z0,
+                    row.phi0 - phi,
+                    lead[0],
+                    lead[0] - xc[0],
+                    lead[1],
+                    lead[1] - xc[1]
+                );
+                assert!(dz.abs() < 2e-7, "z0 off by {dz:e} m");
+                assert!((row.phi0 - phi).abs() < 2e-7, "φ0 {} vs {phi}", row.phi0);
+                for s in 0..2 {
+                    assert!(
+                        (lead[s] - xc[s]).abs() < 5e-5,
+                        "x_c {} vs {}",
+                        lead[s],
+                        xc[s]
+                    );
+                }
+                yaw_effect = yaw_effect.max((row.z0 - t.slices[0][i].z0).abs());
+            }
+        }
+        assert!(
+            yaw_effect > 1e-5,
+            "the yaw changed the height by only {yaw_effect:e} m"
+        );
     }
 }

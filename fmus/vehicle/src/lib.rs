@@ -25,6 +25,9 @@ use std::sync::{Arc, Mutex};
 pub const TABLE_Y_MAX: f64 = 0.020;
 /// Spacing of the contact-table rows, m.
 pub const TABLE_DY: f64 = 1e-4;
+/// Wheelset yaw angles |ψ| of the contact-table slices, rad: tangent-track yaw stays within a
+/// few mrad (1–2 mrad statically under an 80 kN side force), 40 mrad is far beyond it.
+pub const TABLE_YAW: [f64; 7] = [0.0, 0.005, 0.010, 0.015, 0.020, 0.030, 0.040];
 
 /// The S1002 / 60E1 pair of a parameter set.
 pub fn pair_spec(p: &VehicleParams) -> PairSpec {
@@ -59,7 +62,7 @@ pub fn contact_table(p: &VehicleParams) -> Arc<ContactTable> {
     if let Some((_, t)) = cache.iter().find(|(k, _)| *k == key) {
         return t.clone();
     }
-    let t = Arc::new(pair_spec(p).table(TABLE_Y_MAX, TABLE_DY));
+    let t = Arc::new(pair_spec(p).table(TABLE_Y_MAX, TABLE_DY, &TABLE_YAW));
     cache.push((key, t.clone()));
     t
 }

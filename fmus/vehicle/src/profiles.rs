@@ -59,12 +59,17 @@ impl WheelProfile {
         }
     }
 
+    /// Lateral position of the tape circle from the wheelset centre, m.
+    pub fn tape(&self) -> f64 {
+        match self {
+            WheelProfile::S1002 { tape, .. } | WheelProfile::Cone { tape, .. } => *tape,
+        }
+    }
+
     /// Samples of the left wheel: (η, r) with η the lateral coordinate from the wheelset centre
     /// (m), ascending; the right wheel is the mirror image (η → −η).
     pub fn samples(&self, step: f64) -> Vec<(f64, f64)> {
-        let tape = match self {
-            WheelProfile::S1002 { tape, .. } | WheelProfile::Cone { tape, .. } => *tape,
-        };
+        let tape = self.tape();
         let (s0, s1) = self.s_range();
         let n = ((s1 - s0) / step).ceil() as usize;
         (0..=n)

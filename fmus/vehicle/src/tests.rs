@@ -222,7 +222,7 @@ fn klingel_wavelength_of_free_wheelset() {
         e: 2.059e11,
         nu: 0.3,
     };
-    let cone = std::sync::Arc::new(spec.table(0.012, 1e-4));
+    let cone = std::sync::Arc::new(spec.table(0.012, 1e-4, &[0.0]));
     let s1002 = contact_table(&VehicleParams::b_type());
     for (name, t, amp, tol) in [
         ("cone", cone, 0.003, 0.02),
@@ -264,7 +264,7 @@ fn steady_side_force_lean_and_load_transfer() {
         let mut dp = 0.0;
         for k in 0..4 {
             let w = ws(k);
-            let (row, _) = s.car.table.at(q[6 * w + 1]);
+            let (row, _) = s.car.table.at(q[6 * w + 1], q[6 * w + 5]);
             for side in 0..2 {
                 let c = &row.w[side];
                 let wo = &s.wheels[k][side];
@@ -733,8 +733,8 @@ fn common_rail_shift_translates_the_equilibrium() {
 /// that the penetration stays that of the equilibrium and only the contact geometry changes.
 fn swept_forces(s: &mut Sim, q_eq: &[f64], dy: f64) -> [f64; 4] {
     let i0 = 6 * ws(0);
-    let (r0, _) = s.car.table.at(q_eq[i0 + 1]);
-    let (r1, _) = s.car.table.at(q_eq[i0 + 1] + dy);
+    let (r0, _) = s.car.table.at(q_eq[i0 + 1], q_eq[i0 + 5]);
+    let (r1, _) = s.car.table.at(q_eq[i0 + 1] + dy, q_eq[i0 + 5]);
     s.q.copy_from_slice(q_eq);
     s.q[i0 + 1] += dy;
     s.q[i0 + 2] += r1.z0 - r0.z0;
@@ -759,7 +759,11 @@ fn swept_forces(s: &mut Sim, q_eq: &[f64], dy: f64) -> [f64; 4] {
 fn contact_forces_are_continuous_across_the_contact_point_jump() {
     let p = VehicleParams::b_type();
     let smooth = contact_table(&p);
-    let raw = std::sync::Arc::new(crate::pair_spec(&p).raw_table(0.012, crate::TABLE_DY));
+    let raw = std::sync::Arc::new(crate::pair_spec(&p).raw_table(
+        0.012,
+        crate::TABLE_DY,
+        &crate::TABLE_YAW,
+    ));
     for (from, to) in [(0.0f64, 6e-4f64), (5.0e-3, 8.0e-3)] {
         let mut old_jump = [0.0f64; 4];
         let mut new_step = [0.0f64; 4];
@@ -847,7 +851,7 @@ fn each_wheel_sees_its_own_rail() {
     let (mut q, v) = (s.q.clone(), s.v.clone());
     let w = 6 * ws(0);
     // Flange contact on the left: shift, roll and heave of the rigid contact at 6.6 mm.
-    let (row, _) = s.car.table.at(0.0066);
+    let (row, _) = s.car.table.at(0.0066, 0.0);
     q[w + 1] = 0.0066;
     q[w + 2] += row.z0;
     q[w + 3] += row.phi0;
@@ -903,5 +907,65 @@ fn static_equilibrium_under_a_side_force() {
         assert!(res < 1e-7 * w / 8.0, "residual {res}");
         assert!((sum_p - w).abs() < 1e-6 * w, "ΣP = {sum_p}");
         assert!((sum_q - fy).abs() < 1e-6 * w, "ΣQ = {sum_q}");
+    }
+}
+
+/// The yaw's lateral creepage: a wheelset yawed by ψ rolling at V slips sideways by −Vψ
+/// along the axle's normal; on a contact plane inclined by δ the wheel's material point at
+/// the trace-line lead also moves down, and the lateral creepage in the contact plane is
+/// −ψ (r/r₀)/cos δ (the classical result, e.g. Garg & Dukkipati, *Dynamics of Railway
+/// Vehicle Systems*, 1984). Checked on a steep cone
+/// (γ = tan 45°, centred: φ₀ = 0): to 1e-6. On the S1002 flange at 7 mm (δ = 1.11 rad, roll
+/// φ₀ = 5.6 mrad) the same kinematics give cos φ₀/cos(δ − φ₀) for both wheels but for the
+/// spin axis' tilt by the roll, whose Ω φ₀ x_c adds ≈ φ₀ x_c/(r ψ) (1 % on the tread wheel,
+/// 0.3 % on the flange): within 1.5 %. Without the lead the model gave ψ cos δ — half of it
+/// at 45°, a fifth of it (cos² δ) on the flange.
+#[test]
+fn yaw_creepage_on_a_steep_cone_is_psi_over_cos_delta() {
+    use crate::car::{RailInput, creepages};
+    let cone = crate::geometry::PairSpec {
+        wheel: crate::profiles::WheelProfile::Cone {
+            r0: 0.42,
+            tape: 0.7465,
+            gamma: 1.0,
+        },
+        rail: crate::profiles::RailProfile::Crown { crown: 0.02 },
+        cant: 0.0,
+        gauge: 1.435,
+        e: 2.059e11,
+        nu: 0.3,
+    };
+    let cone = cone.table(0.002, 1e-4, &[0.0, 0.005, 0.01]);
+    let s1002 = contact_table(&VehicleParams::b_type());
+    let v = 22.222;
+    for (name, t, y, tol) in [
+        ("cone", &cone, 0.0, 1e-6),
+        ("S1002 flange", &*s1002, 0.007, 1.5e-2),
+    ] {
+        for psi in [1e-3, -2e-3] {
+            let (row, _) = t.at(y, psi);
+            for (side, sg) in [(0, 1.0), (1, -1.0)] {
+                let c = &row.w[side];
+                // φ₀ enters as the wheelset's roll; everything else at rest on still rails.
+                let [_, xi_y, _] = creepages(
+                    c,
+                    sg,
+                    (v, t.r0),
+                    (row.phi0, psi),
+                    [0.0; 6],
+                    &RailInput::default(),
+                );
+                let phi = row.phi0 * sg;
+                let exact = -psi * (c.r / t.r0) * phi.cos() / (c.delta - phi).cos();
+                println!(
+                    "{name} ψ {psi} wheel {side}: δ {:.4}, ξy {xi_y:.5e}, exact {exact:.5e}",
+                    c.delta
+                );
+                assert!(
+                    (xi_y - exact).abs() < tol * exact.abs(),
+                    "{xi_y} vs {exact}"
+                );
+            }
+        }
     }
 }
