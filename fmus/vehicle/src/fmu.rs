@@ -246,6 +246,8 @@ pub struct Vehicle {
     /// Static wheel loads without wind, for ΔP/P̄ (N).
     p_static: [[f64; 2]; 4],
     warned: bool,
+    /// The first wheelset to lose both wheel loads and when (s), reported once.
+    lifted: Option<(usize, f64)>,
 }
 
 impl Vehicle {
@@ -331,6 +333,7 @@ impl Vehicle {
         self.x0 = values.real(self.vr.x0);
         self.time = 0.0;
         self.warned = false;
+        self.lifted = None;
         let c = [
             sim.dt_max,
             sim.car.table.b0,
@@ -424,6 +427,7 @@ impl Model for Vehicle {
             x0: 0.0,
             p_static: [[0.0; 2]; 4],
             warned: false,
+            lifted: None,
         })
     }
 
@@ -456,6 +460,28 @@ impl Model for Vehicle {
         let off = sim.wheels.iter().flatten().any(|w| w.off_table);
         if sim.q.iter().chain(&sim.v).any(|x| !x.is_finite()) {
             return Err(format!("state diverged at t = {:.4} s", self.time));
+        }
+        if let Some(what) = sim.implausible() {
+            return Err(format!(
+                "{what}: the car has left the track or the run is unstable{}; no result beyond \
+                 is meaningful",
+                self.lifted
+                    .map(|(k, t)| format!(
+                        " (wheelset {} lost both wheel loads at t = {t:.4} s)",
+                        k + 1
+                    ))
+                    .unwrap_or_default()
+            ));
+        }
+        if self.lifted.is_none()
+            && let Some(k) = (0..4).find(|&k| sim.wheels[k].iter().all(|w| w.n == 0.0))
+        {
+            self.lifted = Some((k, self.time));
+            ctx.warn(&format!(
+                "wheelset {} lost contact with both rails at t = {:.4} s (wheel jump or derailment)",
+                k + 1,
+                self.time
+            ));
         }
         if off && !self.warned {
             ctx.warn(&format!(
@@ -558,6 +584,7 @@ mod tests {
             x0: 0.0,
             p_static: [[0.0; 2]; 4],
             warned: false,
+            lifted: None,
         };
         // rail[3].R: z, y, roll, vz, vy, vroll
         let b = 12 * 2 + 6;

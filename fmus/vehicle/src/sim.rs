@@ -469,6 +469,40 @@ impl Sim {
         n
     }
 
+    /// `None` while every rigid body (car body, frames, wheelsets) stays within a physical
+    /// range of its nominal running position — translations below 1 m, roll and yaw below
+    /// 0.5 rad, pitch of the car body and frames below 0.5 rad (a wheelset's pitch is its spin
+    /// angle, which drifts freely) — else a description of the first body beyond it. Beyond
+    /// it the car has left the track (derailment, overturning) or the run has gone unstable,
+    /// and no result is meaningful.
+    pub fn implausible(&self) -> Option<String> {
+        const NAMES: [&str; 7] = [
+            "car body",
+            "bogie frame 1",
+            "bogie frame 2",
+            "wheelset 1",
+            "wheelset 2",
+            "wheelset 3",
+            "wheelset 4",
+        ];
+        for (b, name) in NAMES.iter().enumerate() {
+            let d = &self.q[6 * b..6 * b + 6];
+            let pitch_free = b >= 3;
+            let far = d[..3].iter().any(|x| x.abs() > 1.0)
+                || [3, 4, 5]
+                    .iter()
+                    .any(|&j| !(pitch_free && j == 4) && d[j].abs() > 0.5);
+            if far {
+                return Some(format!(
+                    "{name} displaced by x {:.3} m, y {:.3} m, z {:.3} m, roll {:.3} rad, yaw {:.3} rad \
+                     from its running position",
+                    d[0], d[1], d[2], d[3], d[5]
+                ));
+            }
+        }
+        None
+    }
+
     /// Recomputes wheel results and accelerations at the current state.
     pub fn update_outputs(&mut self, inp: &Inputs) {
         let mut f = vec![0.0; NDOF];

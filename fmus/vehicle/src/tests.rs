@@ -969,3 +969,23 @@ fn yaw_creepage_on_a_steep_cone_is_psi_over_cos_delta() {
         }
     }
 }
+
+/// The FMU stops a run whose car has left the track instead of feeding a diverging state to
+/// the track: the equilibrium is plausible, a wheelset 1.2 m off its running position or a
+/// frame rolled by 0.6 rad is not, a wheelset's spin angle drifting by 3 rad is.
+#[test]
+fn a_car_off_the_track_is_reported() {
+    let mut s = sim(VehicleParams::b_type(), 22.222);
+    assert_eq!(s.implausible(), None);
+    s.q[6 * ws(2) + 4] = 3.0;
+    assert_eq!(s.implausible(), None, "spin angle drift is free");
+    s.q[6 * ws(2)] = -1.2;
+    let msg = s.implausible().expect("wheelset off the track");
+    assert!(
+        msg.starts_with("wheelset 3 displaced by x -1.200 m"),
+        "{msg}"
+    );
+    s.q[6 * ws(2)] = 0.0;
+    s.q[6 * bogie(1) + 3] = 0.6;
+    assert!(s.implausible().unwrap().starts_with("bogie frame 2"));
+}
