@@ -12,8 +12,9 @@
 //!   backtrace see the model's own frames; [`InProcess::model`] and [`InProcess::values`] show
 //!   its state and every variable between steps.
 //!
-//! To be comparable it drives the model exactly as `fmus/fmi2/src/abi.rs` does, state machine
-//! included:
+//! To be comparable it drives the model through the same state machine the exported FMU runs,
+//! [`fmi2::machine::Machine`] (the C entry points of `fmus/fmi2/src/abi.rs` are a thin layer
+//! of pointer handling around it), so every check and every transition is the FMU's own:
 //! - `new` is `fmi2Instantiate`: [`fmi2::Model::variables`] with the resources folder,
 //!   [`fmi2::Values::from_table`] (start values), [`fmi2::Model::instantiate`]; parameters are
 //!   then written into the values with the checks of `fmi2Set*` ([`fmi2::Variable::settable_in`]
@@ -26,10 +27,10 @@
 //! - `do_step` checks the step size, the communication point against the end of the last step
 //!   (unless a state was just restored) and the stop time with the ABI's tolerance, then calls
 //!   [`fmi2::Model::do_step`]; a failed step puts the unit in the error state;
-//! - `save_state` / `restore_state` clone the same things `fmi2GetFMUstate` /
-//!   `fmi2SetFMUstate` clone: the model (`Clone`, large data shared behind `Arc`), its values,
-//!   the time and the state machine, so a rollback of the iterative scheme restores exactly what
-//!   the FMU restores;
+//! - `save_state` / `restore_state` take the same [`fmi2::machine::Snapshot`] that
+//!   `fmi2GetFMUstate` / `fmi2SetFMUstate` take: the model (`Clone`, large data shared behind
+//!   `Arc`), its values, the time and the state machine, so a rollback of the iterative scheme
+//!   restores exactly what the FMU restores;
 //! - a panic in the model becomes a fatal error of this unit, as it becomes `fmi2Fatal`.
 //!
 //! Limits: it runs the model as compiled into *this* binary, so it equals a packaged FMU only
@@ -41,93 +42,28 @@
 //! [`InProcess::set_logging`] is on, as an FMU instantiated with `loggingOn = false` drops them.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Result, anyhow, bail};
-use fmi2::{Causality, Context, Level, Model, Phase, Values, VarType, VariableTable, Vr};
+use fmi2::machine::{Machine, Outcome, Refusal, Snapshot, State, panic_message};
+use fmi2::{Level, Model, Value, Values, VarType, VariableTable, Vr};
 
 use crate::fmi::{Fmi2Status, LogLine, LogSink};
 use crate::fmu::Fmu;
 use crate::master::Slave;
 use crate::system::{ParameterSetting, TypedValue};
 
-/// Relative gap accepted between the communication point and the end of the previous step
-/// (the value of `fmus/fmi2/src/abi.rs`).
-const TIME_TOLERANCE: f64 = 1e-9;
-
-/// States of the Co-Simulation state machine, as the ABI keeps them.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum State {
-    Instantiated,
-    Initialization,
-    StepComplete,
-    StepFailed,
-    Terminated,
-    Error,
-    Fatal,
-}
-use State as S;
-
-/// Every state but fatal: where the ABI accepts the FMU-state calls.
-const STATE_OPS: &[State] = &[
-    S::Instantiated,
-    S::Initialization,
-    S::StepComplete,
-    S::StepFailed,
-    S::Terminated,
-    S::Error,
-];
-/// Where the ABI accepts `fmi2Get*`.
-const GETTABLE: &[State] = &[
-    S::Initialization,
-    S::StepComplete,
-    S::StepFailed,
-    S::Terminated,
-    S::Error,
-];
-
-/// What an FMU state captures (the ABI's `Core`).
-#[derive(Clone)]
-struct Core<M: Model> {
-    state: State,
-    model: M,
-    values: Values,
-    /// End of the last step, s.
-    time: f64,
-    start_time: f64,
-    stop_time: Option<f64>,
-    tolerance: Option<f64>,
-    /// Inputs or parameters changed in initialization mode since outputs were computed.
-    dirty: bool,
-    /// A state was just restored: the next step may start at any time.
-    restored: bool,
-}
-
 /// A [`fmi2::Model`] driven in-process with the semantics of its exported FMU (module doc).
 pub struct InProcess<M: Model> {
-    name: String,
-    guid: String,
-    resources: Option<PathBuf>,
-    table: Arc<VariableTable>,
-    core: Core<M>,
-    saved: Option<Core<M>>,
+    machine: Machine<M>,
+    saved: Option<Snapshot<M>>,
     log: Arc<LogSink>,
     logging: bool,
     terminated: bool,
     calls: u64,
     step_time: Duration,
-}
-
-fn panic_message(payload: &Box<dyn std::any::Any + Send>) -> String {
-    if let Some(s) = payload.downcast_ref::<&str>() {
-        s.to_string()
-    } else if let Some(s) = payload.downcast_ref::<String>() {
-        s.clone()
-    } else {
-        "unknown panic".to_string()
-    }
 }
 
 /// Appends the recent log lines to an error message, as [`crate::fmu::FmuError`] does.
@@ -164,19 +100,12 @@ impl<M: Model> InProcess<M> {
     /// `fmi2Instantiate`: the variable table for `resources` (the folder holding `layout.json`
     /// where the model reads one), start values, and [`fmi2::Model::instantiate`].
     pub fn new(name: &str, resources: Option<&Path>) -> Result<Self> {
-        if name.is_empty() {
-            bail!("fmi2Instantiate (in-process): instanceName must be a non-empty string");
-        }
         let log = LogSink::new(Some(Fmi2Status::Warning));
-        let table = M::variables(resources).map_err(|e| {
-            anyhow!("{name}: fmi2Instantiate (in-process): cannot build the variable table: {e}")
-        })?;
-        let guid = fmi2::xml::guid(&M::info(), &table);
-        let table = Arc::new(table);
-        let values = Values::from_table(&table);
         let mut sink = |level: Level, msg: &str| push_line(&log, false, name, level, msg);
-        let mut ctx = Context::new(name, resources, 0.0, None, None, &table, &mut sink);
-        let model = match catch_unwind(AssertUnwindSafe(|| M::instantiate(&mut ctx))) {
+        let machine = catch_unwind(AssertUnwindSafe(|| {
+            Machine::<M>::instantiate(name, resources, None, &mut sink)
+        }));
+        let machine = match machine {
             Ok(Ok(m)) => m,
             Ok(Err(e)) => bail!("{name}: fmi2Instantiate (in-process): {e}"),
             Err(p) => bail!(
@@ -185,21 +114,7 @@ impl<M: Model> InProcess<M> {
             ),
         };
         Ok(InProcess {
-            name: name.to_string(),
-            guid,
-            resources: resources.map(Path::to_path_buf),
-            table,
-            core: Core {
-                state: S::Instantiated,
-                model,
-                values,
-                time: 0.0,
-                start_time: 0.0,
-                stop_time: None,
-                tolerance: None,
-                dirty: true,
-                restored: false,
-            },
+            machine,
             saved: None,
             log,
             logging: false,
@@ -216,22 +131,22 @@ impl<M: Model> InProcess<M> {
     pub fn for_fmu(name: &str, fmu: &Fmu, parameters: &[ParameterSetting]) -> Result<Self> {
         let resources = fmi2::resource_path(&fmu.resource_uri());
         let mut unit = InProcess::new(name, resources.as_deref())?;
-        if unit.guid != fmu.md.guid {
+        if unit.guid() != fmu.md.guid {
             bail!(
                 "{name}: the in-process model's GUID {} differs from {}'s {}: the FMU was built \
                  from another version of the model (run `cargo xtask package`) or is another model",
-                unit.guid,
+                unit.guid(),
                 fmu.path.display(),
                 fmu.md.guid
             );
         }
         for p in parameters {
-            if unit.table.vr(&p.name) != Some(p.value_reference) {
+            if unit.table().vr(&p.name) != Some(p.value_reference) {
                 bail!(
                     "{name}: parameter {} has value reference {} in the FMU but {:?} in the model",
                     p.name,
                     p.value_reference,
-                    unit.table.vr(&p.name)
+                    unit.table().vr(&p.name)
                 );
             }
             unit.set_parameter(&p.name, &p.value)?;
@@ -241,22 +156,22 @@ impl<M: Model> InProcess<M> {
 
     /// The GUID the exported FMU of this model would have for the same resources.
     pub fn guid(&self) -> &str {
-        &self.guid
+        self.machine.guid()
     }
 
     /// The variable table.
     pub fn table(&self) -> &VariableTable {
-        &self.table
+        self.machine.table()
     }
 
     /// The model (for inspection while debugging).
     pub fn model(&self) -> &M {
-        &self.core.model
+        self.machine.model()
     }
 
     /// Current values of every variable, indexed by value reference (for inspection).
     pub fn values(&self) -> &Values {
-        &self.core.values
+        self.machine.values()
     }
 
     /// Keeps the model's informative messages and warnings too (an FMU with `loggingOn`);
@@ -266,176 +181,103 @@ impl<M: Model> InProcess<M> {
     }
 
     fn fail(&self, func: &str, msg: &str) -> anyhow::Error {
+        let name = self.machine.name();
         push_line(
             &self.log,
             self.logging,
-            &self.name,
+            name,
             Level::Error,
             &format!("{func}: {msg}"),
         );
-        let time = if matches!(self.core.state, S::Instantiated | S::Initialization) {
+        let time = if matches!(
+            self.machine.state(),
+            State::Instantiated | State::Initialization
+        ) {
             String::new()
         } else {
-            format!(" at t = {} s", self.core.time)
+            format!(" at t = {} s", self.machine.time())
         };
         anyhow!(with_log(
-            format!("{}: {func} (in-process) failed{time}: {msg}", self.name),
+            format!("{name}: {func} (in-process) failed{time}: {msg}"),
             &self.log.recent(20),
         ))
     }
 
-    fn allowed(&self, func: &str, states: &[State]) -> Result<()> {
-        if states.contains(&self.core.state) {
-            Ok(())
-        } else {
-            Err(self.fail(func, &format!("not allowed in state {:?}", self.core.state)))
-        }
+    /// A machine call that runs no model code, counted and reported as `func`.
+    fn call(&mut self, func: &str, f: impl FnOnce(&mut Machine<M>) -> Outcome) -> Result<()> {
+        self.calls += 1;
+        f(&mut self.machine).map_err(|r: Refusal| self.fail(func, &r.message))
     }
 
-    /// Runs `f` with the model, its values and a context; a panic makes the unit fatal.
-    fn with_model(
+    /// A machine call that may run the model, its messages kept by this unit's log.
+    fn drive(
         &mut self,
         func: &str,
-        f: impl FnOnce(&mut M, &mut Values, &mut Context) -> Result<(), String>,
-    ) -> Result<std::result::Result<(), String>> {
-        let (log, logging, name) = (&self.log, self.logging, self.name.as_str());
-        let mut sink = |level: Level, msg: &str| push_line(log, logging, name, level, msg);
-        let core = &mut self.core;
-        let mut ctx = Context::new(
-            name,
-            self.resources.as_deref(),
-            core.start_time,
-            core.stop_time,
-            core.tolerance,
-            &self.table,
-            &mut sink,
-        );
-        let r = catch_unwind(AssertUnwindSafe(|| {
-            f(&mut core.model, &mut core.values, &mut ctx)
-        }));
-        match r {
-            Ok(r) => Ok(r),
-            Err(p) => {
-                self.core.state = S::Fatal;
-                Err(self.fail(
-                    func,
-                    &format!("internal error (panic): {}", panic_message(&p)),
-                ))
-            }
-        }
-    }
-
-    fn phase(&self) -> Option<Phase> {
-        match self.core.state {
-            S::Instantiated => Some(Phase::Instantiated),
-            S::Initialization => Some(Phase::Initialization),
-            S::StepComplete => Some(Phase::Stepping),
-            _ => None,
-        }
-    }
-
-    /// The checks of the ABI's `refs`: known value references of type `ty`.
-    fn check_refs(&self, func: &str, vr: &[Vr], ty: VarType) -> Result<()> {
-        for &r in vr {
-            match self.table.get(r) {
-                None => return Err(self.fail(func, &format!("unknown value reference {r}"))),
-                Some(v) if v.var_type != ty => {
-                    return Err(self.fail(
-                        func,
-                        &format!(
-                            "{} (value reference {r}) is {:?}, not {ty:?}",
-                            v.name, v.var_type
-                        ),
-                    ));
-                }
-                _ => {}
-            }
-        }
-        Ok(())
-    }
-
-    /// The common part of the setters (the ABI's `set`): phase and type checks, then all values
-    /// written or none, and the outputs marked stale.
-    fn set_any<T: Copy>(
-        &mut self,
-        func: &str,
-        vr: &[Vr],
-        values: &[T],
-        ty: VarType,
-        write: impl Fn(&mut Values, Vr, T),
+        f: impl FnOnce(&mut Machine<M>, fmi2::machine::Sink) -> Outcome,
     ) -> Result<()> {
         self.calls += 1;
-        let Some(phase) = self.phase() else {
-            return Err(self.fail(func, &format!("not allowed in state {:?}", self.core.state)));
-        };
-        if vr.len() != values.len() {
-            return Err(self.fail(func, "vr and value arrays differ in length"));
-        }
-        self.check_refs(func, vr, ty)?;
-        for &r in vr {
-            let var = self.table.get(r).expect("checked by check_refs");
-            if !var.settable_in(phase) {
-                return Err(self.fail(
-                    func,
-                    &format!(
-                        "{} ({:?}, {:?}) cannot be set in state {:?}",
-                        var.name, var.causality, var.variability, self.core.state
-                    ),
-                ));
-            }
-        }
-        for (&r, &x) in vr.iter().zip(values) {
-            write(&mut self.core.values, r, x);
-        }
-        self.core.dirty = true;
-        Ok(())
+        let InProcess {
+            machine,
+            log,
+            logging,
+            ..
+        } = self;
+        let name = machine.name().to_string();
+        let mut sink = |level: Level, msg: &str| push_line(log, *logging, &name, level, msg);
+        let r = f(machine, &mut sink);
+        r.map_err(|r| self.fail(func, &r.message))
     }
 
     /// `fmi2SetReal`.
     pub fn set_real(&mut self, vr: &[Vr], values: &[f64]) -> Result<()> {
-        self.set_any("fmi2SetReal", vr, values, VarType::Real, Values::set_real)
+        self.set_any("fmi2SetReal", vr, VarType::Real, values, |x| {
+            Value::Real(*x)
+        })
     }
 
     /// `fmi2SetInteger`.
     pub fn set_integer(&mut self, vr: &[Vr], values: &[i32]) -> Result<()> {
-        self.set_any(
-            "fmi2SetInteger",
-            vr,
-            values,
-            VarType::Integer,
-            Values::set_int,
-        )
+        self.set_any("fmi2SetInteger", vr, VarType::Integer, values, |x| {
+            Value::Integer(*x)
+        })
     }
 
     /// `fmi2SetBoolean`.
     pub fn set_boolean(&mut self, vr: &[Vr], values: &[bool]) -> Result<()> {
-        self.set_any(
-            "fmi2SetBoolean",
-            vr,
-            values,
-            VarType::Boolean,
-            Values::set_boolean,
-        )
+        self.set_any("fmi2SetBoolean", vr, VarType::Boolean, values, |x| {
+            Value::Boolean(*x)
+        })
     }
 
     /// `fmi2SetString`.
     pub fn set_string(&mut self, vr: &[Vr], values: &[&str]) -> Result<()> {
-        self.set_any(
-            "fmi2SetString",
-            vr,
-            values,
-            VarType::String,
-            Values::set_string,
-        )
+        self.set_any("fmi2SetString", vr, VarType::String, values, |x| {
+            Value::String(x.to_string())
+        })
+    }
+
+    fn set_any<T>(
+        &mut self,
+        func: &str,
+        vr: &[Vr],
+        ty: VarType,
+        values: &[T],
+        value: impl Fn(&T) -> Value,
+    ) -> Result<()> {
+        if vr.len() != values.len() {
+            self.calls += 1;
+            return Err(self.fail(func, "vr and value arrays differ in length"));
+        }
+        self.call(func, |m| m.set(vr, ty, |i| Some(value(&values[i]))))
     }
 
     /// Sets the variable called `name` (looked up in the model's own table) with the typed
     /// setter its value calls for.
     pub fn set_parameter(&mut self, name: &str, value: &TypedValue) -> Result<()> {
         let vr = [self
-            .table
+            .table()
             .vr(name)
-            .ok_or_else(|| anyhow!("{}: no variable named {name}", self.name))?];
+            .ok_or_else(|| anyhow!("{}: no variable named {name}", self.machine.name()))?];
         match value {
             TypedValue::Real(x) => self.set_real(&vr, &[*x]),
             TypedValue::Integer(x) => self.set_integer(&vr, &[*x]),
@@ -446,70 +288,35 @@ impl<M: Model> InProcess<M> {
 
     /// `fmi2SetupExperiment` (tolerance undefined) with start and optional stop time, s.
     pub fn setup_experiment(&mut self, start: f64, stop: Option<f64>) -> Result<()> {
-        const F: &str = "fmi2SetupExperiment";
-        self.calls += 1;
-        self.allowed(F, &[S::Instantiated])?;
-        if !start.is_finite() {
-            return Err(self.fail(F, "startTime is not finite"));
-        }
-        if let Some(stop) = stop
-            && (stop.is_nan() || stop < start)
-        {
-            return Err(self.fail(F, &format!("stopTime {stop} is before startTime {start}")));
-        }
-        self.core.start_time = start;
-        self.core.time = start;
-        self.core.stop_time = stop;
-        self.core.tolerance = None;
-        Ok(())
+        self.call("fmi2SetupExperiment", |m| {
+            m.setup_experiment(None, start, stop)
+        })
     }
 
     /// `fmi2EnterInitializationMode`.
     pub fn enter_initialization_mode(&mut self) -> Result<()> {
-        self.calls += 1;
-        self.allowed("fmi2EnterInitializationMode", &[S::Instantiated])?;
-        self.core.state = S::Initialization;
-        self.core.dirty = true;
-        Ok(())
+        self.call("fmi2EnterInitializationMode", |m| m.enter_initialization())
     }
 
     /// `fmi2ExitInitializationMode`.
     pub fn exit_initialization_mode(&mut self) -> Result<()> {
-        const F: &str = "fmi2ExitInitializationMode";
-        self.calls += 1;
-        self.allowed(F, &[S::Initialization])?;
-        match self.with_model(F, |m, v, ctx| m.exit_initialization(v, ctx))? {
-            Ok(()) => {
-                self.core.state = S::StepComplete;
-                self.core.dirty = false;
-                self.core.time = self.core.start_time;
-                Ok(())
-            }
-            Err(e) => {
-                self.core.state = S::Error;
-                Err(self.fail(F, &e))
-            }
-        }
+        self.drive("fmi2ExitInitializationMode", |m, sink| {
+            m.exit_initialization(sink)
+        })
     }
 
     /// `fmi2GetReal`: in initialization mode the outputs are first brought up to date with
     /// [`fmi2::Model::calculate_initial`] if anything was set since.
     pub fn get_real(&mut self, vr: &[Vr], values: &mut [f64]) -> Result<()> {
         const F: &str = "fmi2GetReal";
-        self.calls += 1;
-        self.allowed(F, GETTABLE)?;
         if vr.len() != values.len() {
+            self.calls += 1;
             return Err(self.fail(F, "vr and value arrays differ in length"));
         }
-        self.check_refs(F, vr, VarType::Real)?;
-        if self.core.state == S::Initialization && self.core.dirty {
-            if let Err(e) = self.with_model(F, |m, v, ctx| m.calculate_initial(v, ctx))? {
-                return Err(self.fail(F, &e));
-            }
-            self.core.dirty = false;
-        }
+        self.drive(F, |m, sink| m.prepare_get(vr, VarType::Real, sink))?;
+        let v = self.machine.values();
         for (&r, out) in vr.iter().zip(values.iter_mut()) {
-            *out = self.core.values.real(r);
+            *out = v.real(r);
         }
         Ok(())
     }
@@ -518,93 +325,41 @@ impl<M: Model> InProcess<M> {
     /// step only.
     pub fn set_real_input_derivatives(&mut self, vr: &[Vr], der: &[f64]) -> Result<()> {
         const F: &str = "fmi2SetRealInputDerivatives";
-        self.calls += 1;
-        self.allowed(F, &[S::Instantiated, S::Initialization, S::StepComplete])?;
-        if !M::info().can_interpolate_inputs {
-            return Err(self.fail(
-                F,
-                "this FMU does not interpolate inputs (canInterpolateInputs=false)",
-            ));
-        }
         if vr.len() != der.len() {
+            self.calls += 1;
             return Err(self.fail(F, "vr and value arrays differ in length"));
         }
-        self.check_refs(F, vr, VarType::Real)?;
-        for &r in vr {
-            let var = self.table.get(r).expect("checked by check_refs");
-            if var.causality != Causality::Input {
-                return Err(self.fail(F, &format!("{} is not an input", var.name)));
-            }
-        }
-        for (&r, &d) in vr.iter().zip(der) {
-            self.core.values.set_der(r, d);
-        }
-        Ok(())
+        self.call(F, |m| m.set_real_input_derivatives(vr, |_| 1, |i| der[i]))
     }
 
     /// `fmi2DoStep` from `t` over `h` seconds.
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<()> {
-        const F: &str = "fmi2DoStep";
-        self.calls += 1;
-        self.allowed(F, &[S::StepComplete])?;
-        if h <= 0.0 || !h.is_finite() || !t.is_finite() {
-            return Err(self.fail(
-                F,
-                &format!("communicationStepSize {h} must be positive and finite"),
-            ));
-        }
-        let scale = t.abs().max(h).max(1.0);
-        if !self.core.restored && (t - self.core.time).abs() > TIME_TOLERANCE * scale {
-            return Err(self.fail(
-                F,
-                &format!(
-                    "currentCommunicationPoint {t} differs from the end of the previous step {}",
-                    self.core.time
-                ),
-            ));
-        }
-        if let Some(stop) = self.core.stop_time
-            && t + h > stop + TIME_TOLERANCE * scale
-        {
-            return Err(self.fail(F, &format!("step to {} passes stopTime {stop}", t + h)));
-        }
         let t0 = Instant::now();
-        let r = self.with_model(F, |m, v, ctx| m.do_step(v, t, h, ctx));
+        let r = self.drive("fmi2DoStep", |m, sink| m.do_step(t, h, sink));
         self.step_time += t0.elapsed();
-        match r? {
-            Ok(()) => {
-                self.core.time = t + h;
-                self.core.restored = false;
-                self.core.values.clear_derivatives();
-                Ok(())
-            }
-            Err(e) => {
-                self.core.state = S::Error;
-                Err(self.fail(F, &format!("at t = {t}: {e}")))
-            }
-        }
+        r
     }
 
     /// `fmi2GetFMUstate` into the unit's one slot (overwritten, as [`crate::fmu::Instance`]
     /// reuses its slot).
     pub fn save_state(&mut self) -> Result<()> {
         self.calls += 1;
-        self.allowed("fmi2GetFMUstate", STATE_OPS)?;
-        self.saved = Some(self.core.clone());
-        Ok(())
+        let r = match &mut self.saved {
+            Some(s) => self.machine.snapshot_into(s),
+            None => self.machine.snapshot().map(|s| self.saved = Some(s)),
+        };
+        r.map_err(|r| self.fail("fmi2GetFMUstate", &r.message))
     }
 
     /// `fmi2SetFMUstate` from the slot; the next step may then start at the restored time.
     pub fn restore_state(&mut self) -> Result<()> {
         let Some(saved) = &self.saved else {
-            bail!("{}: no saved FMU state to restore", self.name);
+            bail!("{}: no saved FMU state to restore", self.machine.name());
         };
-        let saved = saved.clone();
         self.calls += 1;
-        self.allowed("fmi2SetFMUstate", STATE_OPS)?;
-        self.core = saved;
-        self.core.restored = true;
-        Ok(())
+        self.machine
+            .restore(saved)
+            .map_err(|r| self.fail("fmi2SetFMUstate", &r.message))
     }
 
     /// `fmi2Terminate` (once, as [`crate::fmu::Instance`] calls it).
@@ -613,16 +368,13 @@ impl<M: Model> InProcess<M> {
             return Ok(());
         }
         self.terminated = true;
-        self.calls += 1;
-        self.allowed("fmi2Terminate", &[S::StepComplete, S::StepFailed])?;
-        self.core.state = S::Terminated;
-        Ok(())
+        self.call("fmi2Terminate", |m| m.terminate())
     }
 }
 
 impl<M: Model> Slave for InProcess<M> {
     fn name(&self) -> &str {
-        &self.name
+        self.machine.name()
     }
     fn can_get_set_state(&self) -> bool {
         // Every fmi2 FMU declares canGetAndSetFMUstate="true" (fmus/fmi2/src/xml.rs).

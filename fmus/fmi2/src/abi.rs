@@ -1,26 +1,28 @@
 //! The generic implementation behind every exported `fmi2*` function. [`crate::export_fmu!`]
 //! instantiates these for one model; nothing here knows about any model.
 //!
-//! Rules this layer enforces for every model (FMI 2.0.4 §2.1, §4.2.4):
-//! - each function is accepted only in the states of the Co-Simulation state table; otherwise it
-//!   returns `fmi2Error`, logs why and leaves the state as it was;
-//! - a panic inside the model becomes `fmi2Fatal` with the panic message logged;
-//! - null pointers, unknown value references, wrong types and forbidden sets return `fmi2Error`;
+//! What happens in each call is [`crate::machine::Machine`]'s (the state machine, in safe
+//! Rust, shared with in-process hosts); this layer adds what only the C boundary needs:
+//! - null and foreign pointers are `fmi2Error`, a panic anywhere becomes `fmi2Fatal` with the
+//!   panic message logged;
+//! - a refused call returns `fmi2Error` (`fmi2Fatal` after a panic in the model) and logs why;
 //! - messages of status Error/Fatal are always passed to the logger; others only when
 //!   `loggingOn` and their category is enabled;
-//! - input derivatives set with `fmi2SetRealInputDerivatives` hold for the next `fmi2DoStep`
-//!   only, so a host that stops sending them never integrates with stale slopes.
+//! - FMU states are boxed behind checked pointers, and can be serialized to bytes.
 
 #![allow(clippy::missing_safety_doc)]
 
-use crate::model::{Context, Level, Model, Values, resource_path};
-use crate::variables::{Phase, Value, VarType, VariableTable, Vr};
+use crate::machine::{
+    ALL_BUT_FATAL, GETTABLE, Machine, Outcome, Refusal, STATE_OPS, STATUS_STATES, Snapshot, State,
+    panic_message,
+};
+use crate::model::{Level, Model, resource_path};
+use crate::variables::{Value, VarType, Vr};
 use crate::xml;
 use serde::{Deserialize, Serialize};
 use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
-use std::sync::Arc;
 
 pub type Fmi2Component = *mut c_void;
 pub type Fmi2ComponentEnvironment = *mut c_void;
@@ -64,44 +66,6 @@ pub struct Fmi2CallbackFunctions {
     pub step_finished: Option<unsafe extern "C" fn(Fmi2ComponentEnvironment, Fmi2Status)>,
     pub component_environment: Fmi2ComponentEnvironment,
 }
-
-/// States of the Co-Simulation state machine (stepInProgress and stepCanceled never occur:
-/// `fmi2DoStep` is synchronous).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum State {
-    Instantiated,
-    Initialization,
-    StepComplete,
-    StepFailed,
-    Terminated,
-    Error,
-    Fatal,
-}
-
-use State as S;
-const ALL_BUT_FATAL: &[State] = &[
-    S::Instantiated,
-    S::Initialization,
-    S::StepComplete,
-    S::StepFailed,
-    S::Terminated,
-    S::Error,
-];
-const GETTABLE: &[State] = &[
-    S::Initialization,
-    S::StepComplete,
-    S::StepFailed,
-    S::Terminated,
-    S::Error,
-];
-const STATE_OPS: &[State] = &[
-    S::Instantiated,
-    S::Initialization,
-    S::StepComplete,
-    S::StepFailed,
-    S::Terminated,
-    S::Error,
-];
 
 const MAGIC: u64 = 0x464d_4932_5253_4d44; // "FMI2RSMD"
 const STATE_MAGIC: u64 = 0x464d_4932_5253_5354;
@@ -159,37 +123,16 @@ impl Logger {
 pub struct Instance<M: Model> {
     magic: u64,
     log: Logger,
-    guid: String,
-    resources: Option<PathBuf>,
-    table: Arc<VariableTable>,
-    core: Core<M>,
+    machine: Machine<M>,
     /// Strings handed out by `fmi2GetString`, valid until the next call (FMI 2.0 §2.1.7).
     string_buffer: Vec<CString>,
-}
-
-/// Everything that an FMU state captures.
-#[derive(Clone, Serialize, Deserialize)]
-#[serde(bound = "M: Model")]
-struct Core<M: Model> {
-    state: State,
-    model: M,
-    values: Values,
-    /// End of the last step: the next `currentCommunicationPoint` must equal it.
-    time: f64,
-    start_time: f64,
-    stop_time: Option<f64>,
-    tolerance: Option<f64>,
-    /// Inputs or parameters changed in initialization mode since outputs were computed.
-    dirty: bool,
-    /// A state was just restored: the next step may start at any time.
-    restored: bool,
 }
 
 /// A saved FMU state, as `fmi2GetFMUstate` hands it out.
 struct SavedState<M: Model> {
     magic: u64,
     guid: String,
-    core: Core<M>,
+    snapshot: Snapshot<M>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -197,80 +140,51 @@ struct SavedState<M: Model> {
 struct SerializedState<M: Model> {
     format: u32,
     guid: String,
-    core: Core<M>,
+    core: Snapshot<M>,
 }
 
 impl<M: Model> Instance<M> {
-    fn ctx_parts(
-        &mut self,
-    ) -> (
-        &mut Core<M>,
-        &Logger,
-        &VariableTable,
-        Option<&std::path::Path>,
-        &str,
-    ) {
-        (
-            &mut self.core,
-            &self.log,
-            &self.table,
-            self.resources.as_deref(),
-            self.log.name.to_str().unwrap_or(""),
-        )
-    }
-
-    /// Runs `f` with the model, its values and a context.
-    fn with_model<R>(&mut self, f: impl FnOnce(&mut M, &mut Values, &mut Context, f64) -> R) -> R {
-        let (core, log, table, resources, name) = self.ctx_parts();
-        let mut sink = log.model_sink();
-        let mut ctx = Context {
-            instance_name: name,
-            resources,
-            start_time: core.start_time,
-            stop_time: core.stop_time,
-            tolerance: core.tolerance,
-            table,
-            sink: &mut sink,
-        };
-        let t = core.time;
-        f(&mut core.model, &mut core.values, &mut ctx, t)
-    }
-
     fn error(&self, func: &str, msg: &str) -> Fmi2Status {
         self.log
             .log(ERROR, "logStatusError", &format!("{func}: {msg}"));
         ERROR
     }
 
-    fn allowed(&self, func: &str, states: &[State]) -> Result<(), Fmi2Status> {
-        if states.contains(&self.core.state) {
-            Ok(())
+    /// Logs a refusal of `func` and returns its status.
+    fn refused(&self, func: &str, r: Refusal) -> Fmi2Status {
+        if r.fatal {
+            self.log
+                .log(FATAL, "logStatusFatal", &format!("{func}: {}", r.message));
+            FATAL
         } else {
-            Err(self.error(func, &format!("not allowed in state {:?}", self.core.state)))
+            self.error(func, &r.message)
         }
     }
 
-    fn phase(&self) -> Option<Phase> {
-        match self.core.state {
-            S::Instantiated => Some(Phase::Instantiated),
-            S::Initialization => Some(Phase::Initialization),
-            S::StepComplete => Some(Phase::Stepping),
-            _ => None,
+    /// The status of an outcome of `func`, logged when refused.
+    fn status(&self, func: &str, r: Outcome) -> Fmi2Status {
+        match r {
+            Ok(()) => OK,
+            Err(e) => self.refused(func, e),
         }
     }
 
-    /// Outputs are brought up to date before a get in initialization mode.
-    fn refresh(&mut self, func: &str) -> Result<(), Fmi2Status> {
-        if self.core.state == S::Initialization && self.core.dirty {
-            let r = self.with_model(|m, v, ctx, _| m.calculate_initial(v, ctx));
-            if let Err(e) = r {
-                return Err(self.error(func, &e));
-            }
-            self.core.dirty = false;
-        }
-        Ok(())
+    /// Runs a machine call that may run the model, with the model's messages going to the
+    /// host's logger.
+    fn drive(
+        &mut self,
+        func: &str,
+        f: impl FnOnce(&mut Machine<M>, Sink) -> Outcome,
+    ) -> Fmi2Status {
+        let Instance { log, machine, .. } = self;
+        let mut sink = log.model_sink();
+        let r = f(machine, &mut sink);
+        drop(sink);
+        self.status(func, r)
     }
 }
+
+type Sink<'a> = crate::machine::Sink<'a>;
 
 /// Guards an entry point: null and foreign pointers are errors, panics become `fmi2Fatal`.
 unsafe fn guard<M: Model>(
@@ -291,7 +205,7 @@ unsafe fn guard<M: Model>(
         Ok(s) => s,
         Err(payload) => {
             let inst = unsafe { &mut *p };
-            inst.core.state = S::Fatal;
+            inst.machine.make_fatal();
             let why = panic_message(&payload);
             inst.log.log(
                 FATAL,
@@ -300,16 +214,6 @@ unsafe fn guard<M: Model>(
             );
             FATAL
         }
-    }
-}
-
-fn panic_message(payload: &Box<dyn std::any::Any + Send>) -> String {
-    if let Some(s) = payload.downcast_ref::<&str>() {
-        s.to_string()
-    } else if let Some(s) = payload.downcast_ref::<String>() {
-        s.clone()
-    } else {
-        "unknown panic".to_string()
     }
 }
 
@@ -379,63 +283,22 @@ unsafe fn instantiate_inner<M: Model>(
             "fmuType {fmu_type} requested, but this FMU supports only Co-Simulation (fmi2CoSimulation = 1)"
         ));
     }
+    let Some(guid) = (unsafe { cstr(guid) }) else {
+        return fail("fmuGUID is NULL".into());
+    };
     let resources = unsafe { cstr(resource_location) }.and_then(resource_path);
-    let table = match M::variables(resources.as_deref()) {
-        Ok(t) => t,
-        Err(e) => return fail(format!("cannot build the variable table: {e}")),
-    };
-    let info = M::info();
-    let own_guid = xml::guid(&info, &table);
-    match unsafe { cstr(guid) } {
-        Some(g) if g == own_guid => {}
-        Some(g) => {
-            return fail(format!(
-                "GUID {g} does not match this binary's {own_guid} (a modelDescription.xml \
-                 from another build or layout?)"
-            ));
-        }
-        None => return fail("fmuGUID is NULL".into()),
-    }
-    let table = Arc::new(table);
-    let values = Values::from_table(&table);
     let mut sink = log.model_sink();
-    let mut ctx = Context {
-        instance_name: name,
-        resources: resources.as_deref(),
-        start_time: 0.0,
-        stop_time: None,
-        tolerance: None,
-        table: &table,
-        sink: &mut sink,
-    };
-    let model = match M::instantiate(&mut ctx) {
-        Ok(m) => m,
-        Err(e) => {
-            drop(sink);
-            return fail(e);
-        }
-    };
+    let machine = Machine::<M>::instantiate(name, resources.as_deref(), Some(guid), &mut sink);
     drop(sink);
-    let inst = Box::new(Instance {
-        magic: MAGIC,
-        log,
-        guid: own_guid,
-        resources,
-        table,
-        core: Core {
-            state: S::Instantiated,
-            model,
-            values,
-            time: 0.0,
-            start_time: 0.0,
-            stop_time: None,
-            tolerance: None,
-            dirty: true,
-            restored: false,
-        },
-        string_buffer: Vec::new(),
-    });
-    Box::into_raw(inst) as Fmi2Component
+    match machine {
+        Ok(machine) => Box::into_raw(Box::new(Instance {
+            magic: MAGIC,
+            log,
+            machine,
+            string_buffer: Vec::new(),
+        })) as Fmi2Component,
+        Err(e) => fail(e),
+    }
 }
 
 /// `fmi2FreeInstance`.
@@ -460,10 +323,11 @@ pub unsafe fn set_debug_logging<M: Model>(
     n: usize,
     categories: *const Fmi2String,
 ) -> Fmi2Status {
+    const F: &str = "fmi2SetDebugLogging";
     unsafe {
-        guard::<M>(c, "fmi2SetDebugLogging", |inst| {
-            if let Err(s) = inst.allowed("fmi2SetDebugLogging", ALL_BUT_FATAL) {
-                return s;
+        guard::<M>(c, F, |inst| {
+            if let Err(r) = inst.machine.allowed(ALL_BUT_FATAL) {
+                return inst.refused(F, r);
             }
             inst.log.on = logging_on != 0;
             if n == 0 {
@@ -471,7 +335,7 @@ pub unsafe fn set_debug_logging<M: Model>(
                 return OK;
             }
             if categories.is_null() {
-                return inst.error("fmi2SetDebugLogging", "categories is NULL");
+                return inst.error(F, "categories is NULL");
             }
             let list = std::slice::from_raw_parts(categories, n);
             let mut idx = Vec::with_capacity(n);
@@ -480,10 +344,7 @@ pub unsafe fn set_debug_logging<M: Model>(
                     Some(i) => idx.push(i),
                     None => {
                         let name = cstr(p).unwrap_or("<NULL>").to_string();
-                        return inst.error(
-                            "fmi2SetDebugLogging",
-                            &format!("unknown log category {name}"),
-                        );
+                        return inst.error(F, &format!("unknown log category {name}"));
                     }
                 }
             }
@@ -504,118 +365,65 @@ pub unsafe fn setup_experiment<M: Model>(
     stop_time_defined: Fmi2Boolean,
     stop_time: Fmi2Real,
 ) -> Fmi2Status {
+    const F: &str = "fmi2SetupExperiment";
     unsafe {
-        guard::<M>(c, "fmi2SetupExperiment", |inst| {
-            if let Err(s) = inst.allowed("fmi2SetupExperiment", &[S::Instantiated]) {
-                return s;
-            }
-            if !start_time.is_finite() {
-                return inst.error("fmi2SetupExperiment", "startTime is not finite");
-            }
-            if stop_time_defined != 0 && (stop_time.is_nan() || stop_time < start_time) {
-                return inst.error(
-                    "fmi2SetupExperiment",
-                    &format!("stopTime {stop_time} is before startTime {start_time}"),
-                );
-            }
-            inst.core.start_time = start_time;
-            inst.core.time = start_time;
-            inst.core.stop_time = (stop_time_defined != 0).then_some(stop_time);
-            inst.core.tolerance = (tolerance_defined != 0).then_some(tolerance);
-            OK
+        guard::<M>(c, F, |inst| {
+            let r = inst.machine.setup_experiment(
+                (tolerance_defined != 0).then_some(tolerance),
+                start_time,
+                (stop_time_defined != 0).then_some(stop_time),
+            );
+            inst.status(F, r)
         })
     }
 }
 
 /// `fmi2EnterInitializationMode`.
 pub unsafe fn enter_initialization_mode<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    const F: &str = "fmi2EnterInitializationMode";
     unsafe {
-        guard::<M>(c, "fmi2EnterInitializationMode", |inst| {
-            if let Err(s) = inst.allowed("fmi2EnterInitializationMode", &[S::Instantiated]) {
-                return s;
-            }
-            inst.core.state = S::Initialization;
-            inst.core.dirty = true;
-            OK
+        guard::<M>(c, F, |inst| {
+            let r = inst.machine.enter_initialization();
+            inst.status(F, r)
         })
     }
 }
 
 /// `fmi2ExitInitializationMode`.
 pub unsafe fn exit_initialization_mode<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    const F: &str = "fmi2ExitInitializationMode";
     unsafe {
-        guard::<M>(c, "fmi2ExitInitializationMode", |inst| {
-            if let Err(s) = inst.allowed("fmi2ExitInitializationMode", &[S::Initialization]) {
-                return s;
-            }
-            let r = inst.with_model(|m, v, ctx, _| m.exit_initialization(v, ctx));
-            match r {
-                Ok(()) => {
-                    inst.core.state = S::StepComplete;
-                    inst.core.dirty = false;
-                    inst.core.time = inst.core.start_time;
-                    OK
-                }
-                Err(e) => {
-                    inst.core.state = S::Error;
-                    inst.error("fmi2ExitInitializationMode", &e)
-                }
-            }
+        guard::<M>(c, F, |inst| {
+            inst.drive(F, |m, sink| m.exit_initialization(sink))
         })
     }
 }
 
 /// `fmi2Terminate`.
 pub unsafe fn terminate<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    const F: &str = "fmi2Terminate";
     unsafe {
-        guard::<M>(c, "fmi2Terminate", |inst| {
-            if let Err(s) = inst.allowed("fmi2Terminate", &[S::StepComplete, S::StepFailed]) {
-                return s;
-            }
-            inst.core.state = S::Terminated;
-            OK
+        guard::<M>(c, F, |inst| {
+            let r = inst.machine.terminate();
+            inst.status(F, r)
         })
     }
 }
 
 /// `fmi2Reset`: back to the state right after `fmi2Instantiate`, start values restored.
 pub unsafe fn reset<M: Model>(c: Fmi2Component) -> Fmi2Status {
-    unsafe {
-        guard::<M>(c, "fmi2Reset", |inst| {
-            if let Err(s) = inst.allowed("fmi2Reset", ALL_BUT_FATAL) {
-                return s;
-            }
-            inst.core.values = Values::from_table(&inst.table);
-            inst.core.start_time = 0.0;
-            inst.core.time = 0.0;
-            inst.core.stop_time = None;
-            inst.core.tolerance = None;
-            inst.core.restored = false;
-            inst.core.dirty = true;
-            let r = inst.with_model(|_, _, ctx, _| M::instantiate(ctx));
-            match r {
-                Ok(m) => {
-                    inst.core.model = m;
-                    inst.core.state = S::Instantiated;
-                    OK
-                }
-                Err(e) => {
-                    inst.core.state = S::Error;
-                    inst.error("fmi2Reset", &e)
-                }
-            }
-        })
-    }
+    const F: &str = "fmi2Reset";
+    unsafe { guard::<M>(c, F, |inst| inst.drive(F, |m, sink| m.reset(sink))) }
 }
 
-/// Checks the arguments of a get/set and returns the value references.
+/// The value references of a get/set: the array checked for NULL (`values_null`: the value
+/// array is NULL).
 unsafe fn refs<'a, M: Model>(
     inst: &Instance<M>,
     func: &str,
     vr: *const Fmi2ValueReference,
     n: usize,
     values_null: bool,
-    ty: VarType,
 ) -> Result<&'a [Fmi2ValueReference], Fmi2Status> {
     if n == 0 {
         return Ok(&[]);
@@ -623,25 +431,7 @@ unsafe fn refs<'a, M: Model>(
     if vr.is_null() || values_null {
         return Err(inst.error(func, "vr or value array is NULL"));
     }
-    let list = unsafe { std::slice::from_raw_parts(vr, n) };
-    for &r in list {
-        match inst.table.get(r) {
-            None => {
-                return Err(inst.error(func, &format!("unknown value reference {r}")));
-            }
-            Some(v) if v.var_type != ty => {
-                return Err(inst.error(
-                    func,
-                    &format!(
-                        "{} (value reference {r}) is {:?}, not {ty:?}",
-                        v.name, v.var_type
-                    ),
-                ));
-            }
-            _ => {}
-        }
-    }
-    Ok(list)
+    Ok(unsafe { std::slice::from_raw_parts(vr, n) })
 }
 
 /// The common part of the four getters.
@@ -656,14 +446,15 @@ pub unsafe fn get<M: Model, T>(
 ) -> Fmi2Status {
     unsafe {
         guard::<M>(c, func, |inst| {
-            if let Err(s) = inst.allowed(func, GETTABLE) {
-                return s;
+            if let Err(r) = inst.machine.allowed(GETTABLE) {
+                return inst.refused(func, r);
             }
-            let list = match refs(inst, func, vr, n, out.is_null(), ty) {
+            let list = match refs(inst, func, vr, n, out.is_null()) {
                 Ok(l) => l,
                 Err(s) => return s,
             };
-            if let Err(s) = inst.refresh(func) {
+            let s = inst.drive(func, |m, sink| m.prepare_get(list, ty, sink));
+            if s != OK {
                 return s;
             }
             if ty == VarType::String {
@@ -689,60 +480,44 @@ pub unsafe fn set<M: Model, T: Copy>(
 ) -> Fmi2Status {
     unsafe {
         guard::<M>(c, func, |inst| {
-            let Some(phase) = inst.phase() else {
-                return inst.error(func, &format!("not allowed in state {:?}", inst.core.state));
-            };
-            let list = match refs(inst, func, vr, n, input.is_null(), ty) {
+            if let Err(r) = inst.machine.allowed(SETTABLE) {
+                return inst.refused(func, r);
+            }
+            let list = match refs(inst, func, vr, n, input.is_null()) {
                 Ok(l) => l,
                 Err(s) => return s,
             };
-            let mut new = Vec::with_capacity(n);
-            for (i, &r) in list.iter().enumerate() {
-                let var = inst.table.get(r).expect("checked by refs");
-                if !var.settable_in(phase) {
-                    return inst.error(
-                        func,
-                        &format!(
-                            "{} ({:?}, {:?}) cannot be set in state {:?}",
-                            var.name, var.causality, var.variability, inst.core.state
-                        ),
-                    );
-                }
-                match convert(*input.add(i)) {
-                    Some(v) => new.push((r, v)),
-                    None => {
-                        return inst.error(func, &format!("invalid value for {}", var.name));
-                    }
-                }
-            }
-            // All-or-nothing: nothing is written unless every element was acceptable.
-            for (r, v) in new {
-                inst.core.values.set_any(r, ty, v);
-            }
-            inst.core.dirty = true;
-            OK
+            let r = inst.machine.set(list, ty, |i| convert(*input.add(i)));
+            inst.status(func, r)
         })
     }
 }
 
+/// States in which some variable can be set.
+const SETTABLE: &[State] = &[
+    State::Instantiated,
+    State::Initialization,
+    State::StepComplete,
+];
+
 /// `fmi2GetString` helper: the returned pointer stays valid until the next `fmi2GetString`.
 pub fn read_string<M: Model>(inst: &mut Instance<M>, vr: Vr) -> Fmi2String {
-    let s = CString::new(inst.core.values.string(vr).replace('\0', " ")).unwrap_or_default();
+    let s = CString::new(inst.machine.values().string(vr).replace('\0', " ")).unwrap_or_default();
     inst.string_buffer.push(s);
     inst.string_buffer.last().expect("just pushed").as_ptr()
 }
 
 /// `fmi2GetReal` helper.
 pub fn read_real<M: Model>(inst: &mut Instance<M>, vr: Vr) -> f64 {
-    inst.core.values.real(vr)
+    inst.machine.values().real(vr)
 }
 /// `fmi2GetInteger` helper.
 pub fn read_int<M: Model>(inst: &mut Instance<M>, vr: Vr) -> c_int {
-    inst.core.values.int(vr)
+    inst.machine.values().int(vr)
 }
 /// `fmi2GetBoolean` helper.
 pub fn read_bool<M: Model>(inst: &mut Instance<M>, vr: Vr) -> c_int {
-    inst.core.values.boolean(vr) as c_int
+    inst.machine.values().boolean(vr) as c_int
 }
 
 /// `fmi2SetString` converter (NULL is rejected).
@@ -764,9 +539,8 @@ pub unsafe fn set_real_input_derivatives<M: Model>(
     const F: &str = "fmi2SetRealInputDerivatives";
     unsafe {
         guard::<M>(c, F, |inst| {
-            if let Err(s) = inst.allowed(F, &[S::Instantiated, S::Initialization, S::StepComplete])
-            {
-                return s;
+            if let Err(r) = inst.machine.allowed(SETTABLE) {
+                return inst.refused(F, r);
             }
             if !M::info().can_interpolate_inputs {
                 return inst.error(
@@ -774,37 +548,14 @@ pub unsafe fn set_real_input_derivatives<M: Model>(
                     "this FMU does not interpolate inputs (canInterpolateInputs=false)",
                 );
             }
-            let list = match refs(
-                inst,
-                F,
-                vr,
-                n,
-                value.is_null() || order.is_null(),
-                VarType::Real,
-            ) {
+            let list = match refs(inst, F, vr, n, value.is_null() || order.is_null()) {
                 Ok(l) => l,
                 Err(s) => return s,
             };
-            for (i, &r) in list.iter().enumerate() {
-                let var = inst.table.get(r).expect("checked");
-                if var.causality != crate::Causality::Input {
-                    return inst.error(F, &format!("{} is not an input", var.name));
-                }
-                if *order.add(i) != 1 {
-                    return inst.error(
-                        F,
-                        &format!(
-                            "derivative order {} of {}: only order 1 is supported",
-                            *order.add(i),
-                            var.name
-                        ),
-                    );
-                }
-            }
-            for (i, &r) in list.iter().enumerate() {
-                inst.core.values.set_der(r, *value.add(i));
-            }
-            OK
+            let r =
+                inst.machine
+                    .set_real_input_derivatives(list, |i| *order.add(i), |i| *value.add(i));
+            inst.status(F, r)
         })
     }
 }
@@ -833,10 +584,6 @@ pub unsafe fn get_directional_derivative<M: Model>(c: Fmi2Component) -> Fmi2Stat
     }
 }
 
-/// Relative gap accepted between `currentCommunicationPoint` and the end of the previous step:
-/// a host computing t₀ + n·h and one summing t + h disagree by a few ulps, never by more.
-const TIME_TOLERANCE: f64 = 1e-9;
-
 /// `fmi2DoStep`.
 pub unsafe fn do_step<M: Model>(
     c: Fmi2Component,
@@ -845,47 +592,7 @@ pub unsafe fn do_step<M: Model>(
     _no_set_prior: Fmi2Boolean,
 ) -> Fmi2Status {
     const F: &str = "fmi2DoStep";
-    unsafe {
-        guard::<M>(c, F, |inst| {
-            if let Err(s) = inst.allowed(F, &[S::StepComplete]) {
-                return s;
-            }
-            if h <= 0.0 || !h.is_finite() || !t.is_finite() {
-                return inst.error(
-                    F,
-                    &format!("communicationStepSize {h} must be positive and finite"),
-                );
-            }
-            let scale = t.abs().max(h).max(1.0);
-            if !inst.core.restored && (t - inst.core.time).abs() > TIME_TOLERANCE * scale {
-                return inst.error(
-                    F,
-                    &format!(
-                        "currentCommunicationPoint {t} differs from the end of the previous step {}",
-                        inst.core.time
-                    ),
-                );
-            }
-            if let Some(stop) = inst.core.stop_time
-                && t + h > stop + TIME_TOLERANCE * scale
-            {
-                return inst.error(F, &format!("step to {} passes stopTime {stop}", t + h));
-            }
-            let r = inst.with_model(|m, v, ctx, _| m.do_step(v, t, h, ctx));
-            match r {
-                Ok(()) => {
-                    inst.core.time = t + h;
-                    inst.core.restored = false;
-                    inst.core.values.clear_derivatives();
-                    OK
-                }
-                Err(e) => {
-                    inst.core.state = S::Error;
-                    inst.error(F, &format!("at t = {t}: {e}"))
-                }
-            }
-        })
-    }
+    unsafe { guard::<M>(c, F, |inst| inst.drive(F, |m, sink| m.do_step(t, h, sink))) }
 }
 
 /// `fmi2CancelStep`: steps are synchronous, so no step can be in progress.
@@ -900,8 +607,6 @@ pub unsafe fn cancel_step<M: Model>(c: Fmi2Component) -> Fmi2Status {
     }
 }
 
-const STATUS_STATES: &[State] = &[S::StepComplete, S::StepFailed, S::Terminated];
-
 /// The common part of the five status getters: `read` gives the value, or `None` for a status
 /// this FMU does not have (then `fmi2Discard`, as the standard prescribes).
 unsafe fn status<M: Model, T>(
@@ -912,8 +617,8 @@ unsafe fn status<M: Model, T>(
 ) -> Fmi2Status {
     unsafe {
         guard::<M>(c, func, |inst| {
-            if let Err(s) = inst.allowed(func, STATUS_STATES) {
-                return s;
+            if let Err(r) = inst.machine.allowed(STATUS_STATES) {
+                return inst.refused(func, r);
             }
             if value.is_null() {
                 return inst.error(func, "value is NULL");
@@ -946,7 +651,7 @@ pub unsafe fn get_real_status<M: Model>(
 ) -> Fmi2Status {
     unsafe {
         status::<M, _>(c, "fmi2GetRealStatus", value, |inst| {
-            (kind == 2).then_some(inst.core.time)
+            (kind == 2).then_some(inst.machine.time())
         })
     }
 }
@@ -995,7 +700,7 @@ unsafe fn saved<'a, M: Model>(
         return Err(inst.error(func, "FMUstate was not created by this FMU"));
     }
     let st = unsafe { &mut *p };
-    if st.guid != inst.guid {
+    if st.guid != inst.machine.guid() {
         return Err(inst.error(
             func,
             "FMUstate belongs to an FMU with another interface (GUID)",
@@ -1004,34 +709,46 @@ unsafe fn saved<'a, M: Model>(
     Ok(st)
 }
 
+/// Refused (logged) unless the FMU-state calls are allowed now.
+fn state_ops<M: Model>(inst: &Instance<M>, func: &str) -> Result<(), Fmi2Status> {
+    inst.machine
+        .allowed(STATE_OPS)
+        .map_err(|r| inst.refused(func, r))
+}
+
 /// `fmi2GetFMUstate`: a copy of the model, its values and the state machine; an existing
 /// state passed in `*state` is overwritten in place.
 pub unsafe fn get_fmu_state<M: Model>(c: Fmi2Component, state: *mut Fmi2FmuState) -> Fmi2Status {
     const F: &str = "fmi2GetFMUstate";
     unsafe {
         guard::<M>(c, F, |inst| {
-            if let Err(s) = inst.allowed(F, STATE_OPS) {
+            if let Err(s) = state_ops(inst, F) {
                 return s;
             }
             if state.is_null() {
                 return inst.error(F, "FMUstate pointer is NULL");
             }
             if !(*state).is_null() {
-                match saved::<M>(inst, F, *state) {
+                return match saved::<M>(inst, F, *state) {
                     Ok(st) => {
-                        st.core = inst.core.clone();
-                        return OK;
+                        let r = inst.machine.snapshot_into(&mut st.snapshot);
+                        inst.status(F, r)
                     }
-                    Err(s) => return s,
-                }
+                    Err(s) => s,
+                };
             }
-            let b = Box::new(SavedState {
-                magic: STATE_MAGIC,
-                guid: inst.guid.clone(),
-                core: inst.core.clone(),
-            });
-            *state = Box::into_raw(b) as Fmi2FmuState;
-            OK
+            match inst.machine.snapshot() {
+                Ok(snapshot) => {
+                    let b = Box::new(SavedState {
+                        magic: STATE_MAGIC,
+                        guid: inst.machine.guid().to_string(),
+                        snapshot,
+                    });
+                    *state = Box::into_raw(b) as Fmi2FmuState;
+                    OK
+                }
+                Err(r) => inst.refused(F, r),
+            }
         })
     }
 }
@@ -1041,14 +758,13 @@ pub unsafe fn set_fmu_state<M: Model>(c: Fmi2Component, state: Fmi2FmuState) -> 
     const F: &str = "fmi2SetFMUstate";
     unsafe {
         guard::<M>(c, F, |inst| {
-            if let Err(s) = inst.allowed(F, STATE_OPS) {
+            if let Err(s) = state_ops(inst, F) {
                 return s;
             }
             match saved::<M>(inst, F, state) {
                 Ok(st) => {
-                    inst.core = st.core.clone();
-                    inst.core.restored = true;
-                    OK
+                    let r = inst.machine.restore(&st.snapshot);
+                    inst.status(F, r)
                 }
                 Err(s) => s,
             }
@@ -1061,7 +777,7 @@ pub unsafe fn free_fmu_state<M: Model>(c: Fmi2Component, state: *mut Fmi2FmuStat
     const F: &str = "fmi2FreeFMUstate";
     unsafe {
         guard::<M>(c, F, |inst| {
-            if let Err(s) = inst.allowed(F, STATE_OPS) {
+            if let Err(s) = state_ops(inst, F) {
                 return s;
             }
             if state.is_null() {
@@ -1084,13 +800,13 @@ pub unsafe fn free_fmu_state<M: Model>(c: Fmi2Component, state: *mut Fmi2FmuStat
 
 const SERIAL_FORMAT: u32 = 1;
 
-fn serialize_core<M: Model>(guid: &str, core: &Core<M>) -> Result<Vec<u8>, String> {
+fn serialize_snapshot<M: Model>(guid: &str, core: &Snapshot<M>) -> Result<Vec<u8>, String> {
     #[derive(Serialize)]
     #[serde(bound = "M: Model")]
     struct Ref<'a, M: Model> {
         format: u32,
         guid: &'a str,
-        core: &'a Core<M>,
+        core: &'a Snapshot<M>,
     }
     serde_json::to_vec(&Ref {
         format: SERIAL_FORMAT,
@@ -1107,7 +823,7 @@ unsafe fn serialized<M: Model>(
     state: Fmi2FmuState,
 ) -> Result<Vec<u8>, Fmi2Status> {
     let st = unsafe { saved::<M>(inst, func, state) }?;
-    serialize_core(&st.guid, &st.core).map_err(|e| inst.error(func, &e))
+    serialize_snapshot(&st.guid, &st.snapshot).map_err(|e| inst.error(func, &e))
 }
 
 /// `fmi2SerializedFMUstateSize`.
@@ -1119,7 +835,7 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(
     const F: &str = "fmi2SerializedFMUstateSize";
     unsafe {
         guard::<M>(c, F, |inst| {
-            if let Err(s) = inst.allowed(F, STATE_OPS) {
+            if let Err(s) = state_ops(inst, F) {
                 return s;
             }
             if size.is_null() {
@@ -1147,7 +863,7 @@ pub unsafe fn serialize_fmu_state<M: Model>(
     const F: &str = "fmi2SerializeFMUstate";
     unsafe {
         guard::<M>(c, F, |inst| {
-            if let Err(s) = inst.allowed(F, STATE_OPS) {
+            if let Err(s) = state_ops(inst, F) {
                 return s;
             }
             if out.is_null() {
@@ -1175,7 +891,7 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
     const F: &str = "fmi2DeSerializeFMUstate";
     unsafe {
         guard::<M>(c, F, |inst| {
-            if let Err(s) = inst.allowed(F, STATE_OPS) {
+            if let Err(s) = state_ops(inst, F) {
                 return s;
             }
             if bytes.is_null() || state.is_null() {
@@ -1189,13 +905,13 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
             if parsed.format != SERIAL_FORMAT {
                 return inst.error(F, &format!("state format {} not supported", parsed.format));
             }
-            if parsed.guid != inst.guid {
+            if parsed.guid != inst.machine.guid() {
                 return inst.error(F, "state belongs to an FMU with another interface (GUID)");
             }
             if !(*state).is_null() {
                 match saved::<M>(inst, F, *state) {
                     Ok(st) => {
-                        st.core = parsed.core;
+                        st.snapshot = parsed.core;
                         return OK;
                     }
                     Err(s) => return s,
@@ -1204,7 +920,7 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
             let b = Box::new(SavedState {
                 magic: STATE_MAGIC,
                 guid: parsed.guid,
-                core: parsed.core,
+                snapshot: parsed.core,
             });
             *state = Box::into_raw(b) as Fmi2FmuState;
             OK

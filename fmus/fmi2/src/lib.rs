@@ -10,6 +10,7 @@
 //! worked example.
 
 pub mod abi;
+pub mod machine;
 pub mod model;
 pub mod units;
 pub mod variables;
