@@ -151,6 +151,32 @@ pub struct SweepSpec {
 /// is five times that.
 pub const DEFAULT_STOP_MARGIN: f64 = 0.05;
 
+/// A one-line reason from the error text of a stopped run (the sidecar's `error`): its first
+/// line ("vehicle: fmi2DoStep returned fmi2Error at t = …") and, when an FMU log follows, the
+/// message of its last line with the logger's prefix ("[vehicle] fmi2Error logStatusError:")
+/// dropped — the FMU's own account of what happened.
+pub fn stop_reason(error: &str) -> String {
+    let mut lines = error.lines();
+    let first = lines.next().unwrap_or("unknown error").trim().to_string();
+    let Some(last) = error
+        .lines()
+        .skip_while(|l| l.trim() != "FMU log:")
+        .skip(1)
+        .filter(|l| !l.trim().is_empty())
+        .last()
+    else {
+        return first;
+    };
+    let last = last.trim();
+    // "[instance] status category: message"
+    let msg = last
+        .strip_prefix('[')
+        .and_then(|r| r.split_once("] "))
+        .and_then(|(_, r)| r.split_once(": "))
+        .map_or(last, |(_, m)| m);
+    format!("{first}: {msg}")
+}
+
 /// Where a case's run stopped before its stop time and which part of it was evaluated.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Stopped {
@@ -159,7 +185,8 @@ pub struct Stopped {
     /// The indices are of the history up to this time, s: the first non-converged step of the
     /// trailing run of them (or `at`) less the stop margin.
     pub evaluated_until: f64,
-    /// First line of the error that stopped the run.
+    /// The error that stopped the run: its first line and, when the FMU logged why, the last
+    /// message of its log (see [`stop_reason`]).
     pub error: String,
 }
 
@@ -447,11 +474,7 @@ impl Sweep {
         let since = sidecar["statistics"]["unconverged_since"]
             .as_f64()
             .unwrap_or(at);
-        let error = sidecar["error"]
-            .as_str()
-            .and_then(|e| e.lines().next())
-            .unwrap_or("unknown error")
-            .to_string();
+        let error = stop_reason(sidecar["error"].as_str().unwrap_or("unknown error"));
         let margin = self.spec.stop_margin.unwrap_or(DEFAULT_STOP_MARGIN);
         let evaluated_until = since.min(at) - margin;
         if table.time.iter().filter(|&&t| t <= evaluated_until).count() < 2 {
@@ -700,6 +723,20 @@ mod tests {
             stopped,
             fingerprint: String::new(),
         }
+    }
+
+    #[test]
+    fn the_stop_reason_carries_the_fmus_own_message() {
+        let e = "vehicle: fmi2DoStep returned fmi2Error at t = 0.9695 s\n  FMU log:\n    \
+                 [vehicle] fmi2Warning logStatusWarning: wheelset 3 lost contact\n    \
+                 [vehicle] fmi2Error logStatusError: fmi2DoStep: at t = 0.9695: wheelset 3 \
+                 displaced by x 0.001 m";
+        assert_eq!(
+            stop_reason(e),
+            "vehicle: fmi2DoStep returned fmi2Error at t = 0.9695 s: fmi2DoStep: at t = 0.9695: \
+             wheelset 3 displaced by x 0.001 m"
+        );
+        assert_eq!(stop_reason("track: state diverged"), "track: state diverged");
     }
 
     #[test]
