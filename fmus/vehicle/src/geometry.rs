@@ -135,6 +135,24 @@ fn deriv(f: &dyn Fn(f64) -> f64, x: f64, h: f64) -> (f64, f64) {
 }
 
 impl PairSpec {
+    /// The exact-check pair: a cone of conicity `gamma` (radius 0.42 m at its tape circle
+    /// 0.7465 m from the centre) on a rail crowned with a 20 mm radius, no cant, 1435 mm gauge,
+    /// steel — the geometry of the closed-form tests (Wickens' Δr, Klingel, yaw creepage).
+    pub fn cone_on_crown(gamma: f64) -> PairSpec {
+        PairSpec {
+            wheel: WheelProfile::Cone {
+                r0: 0.42,
+                tape: 0.7465,
+                gamma,
+            },
+            rail: RailProfile::Crown { crown: 0.02 },
+            cant: 0.0,
+            gauge: 1.435,
+            e: 2.059e11,
+            nu: 0.3,
+        }
+    }
+
     /// Places the left rail: rotates the head by the cant about its crown and finds the
     /// lateral position of its centreline from the gauge. Returns (centre y, surface).
     fn left_rail(&self) -> (f64, RailSurface) {
@@ -672,25 +690,10 @@ impl ContactTable {
 mod tests {
     use super::*;
 
-    fn cone(gamma: f64) -> PairSpec {
-        PairSpec {
-            wheel: WheelProfile::Cone {
-                r0: 0.42,
-                tape: 0.7465,
-                gamma,
-            },
-            rail: RailProfile::Crown { crown: 0.02 },
-            cant: 0.0,
-            gauge: 1.435,
-            e: 2.059e11,
-            nu: 0.3,
-        }
-    }
-
     #[test]
     fn cone_gives_exact_rolling_radius_difference_and_conicity() {
         let gamma = 0.05;
-        let t = cone(gamma).table(0.008, 2e-4, &[0.0]);
+        let t = PairSpec::cone_on_crown(gamma).table(0.008, 2e-4, &[0.0]);
         // Exact for a cone on a crown of radius R: the roll φ = Δr/2b moves the contact by
         // (r₀ + R)φ across the wheel, so Δr = 2y γ/(1 − γ(r₀ + R)/b) (Wickens).
         let gamma = gamma / (1.0 - gamma * (t.r0 + 0.02) / t.b0);
@@ -717,17 +720,7 @@ mod tests {
 
     #[test]
     fn s1002_on_60e1_has_plausible_geometry() {
-        let pair = PairSpec {
-            wheel: WheelProfile::S1002 {
-                r0: 0.42,
-                tape: 1.360 / 2.0 + 0.07,
-            },
-            rail: RailProfile::R60E1,
-            cant: 1.0f64 / 40.0,
-            gauge: 1.435,
-            e: 2.059e11,
-            nu: 0.3,
-        };
+        let pair = s1002_pair();
         let t = pair.table(0.012, 1e-4, &[0.0]);
         let (row, _) = t.at(0.0, 0.0);
         assert!((t.b0 - 0.7465).abs() < 0.02, "b0 = {}", t.b0);

@@ -210,18 +210,7 @@ fn free_wheelset_wavelength(
 /// 60E1 1:40 at small amplitude within 5 % (see docs/vehicle.md for the amplitude trend).
 #[test]
 fn klingel_wavelength_of_free_wheelset() {
-    let spec = crate::geometry::PairSpec {
-        wheel: crate::profiles::WheelProfile::Cone {
-            r0: 0.42,
-            tape: 0.7465,
-            gamma: 0.05,
-        },
-        rail: crate::profiles::RailProfile::Crown { crown: 0.02 },
-        cant: 0.0,
-        gauge: 1.435,
-        e: 2.059e11,
-        nu: 0.3,
-    };
+    let spec = crate::geometry::PairSpec::cone_on_crown(0.05);
     let cone = std::sync::Arc::new(spec.table(0.012, 1e-4, &[0.0]));
     let s1002 = contact_table(&VehicleParams::b_type());
     for (name, t, amp, tol) in [
@@ -923,18 +912,7 @@ fn static_equilibrium_under_a_side_force() {
 #[test]
 fn yaw_creepage_on_a_steep_cone_is_psi_over_cos_delta() {
     use crate::car::{RailInput, creepages};
-    let cone = crate::geometry::PairSpec {
-        wheel: crate::profiles::WheelProfile::Cone {
-            r0: 0.42,
-            tape: 0.7465,
-            gamma: 1.0,
-        },
-        rail: crate::profiles::RailProfile::Crown { crown: 0.02 },
-        cant: 0.0,
-        gauge: 1.435,
-        e: 2.059e11,
-        nu: 0.3,
-    };
+    let cone = crate::geometry::PairSpec::cone_on_crown(1.0);
     let cone = cone.table(0.002, 1e-4, &[0.0, 0.005, 0.01]);
     let s1002 = contact_table(&VehicleParams::b_type());
     let v = 22.222;
