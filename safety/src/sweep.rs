@@ -736,7 +736,10 @@ mod tests {
             "vehicle: fmi2DoStep returned fmi2Error at t = 0.9695 s: fmi2DoStep: at t = 0.9695: \
              wheelset 3 displaced by x 0.001 m"
         );
-        assert_eq!(stop_reason("track: state diverged"), "track: state diverged");
+        assert_eq!(
+            stop_reason("track: state diverged"),
+            "track: state diverged"
+        );
     }
 
     #[test]
