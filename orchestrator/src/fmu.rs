@@ -316,6 +316,29 @@ impl Instance {
         self.check("fmi2SetBoolean", s).map(|_| ())
     }
 
+    /// fmi2GetInteger.
+    pub fn get_integer(&mut self, vr: &[u32], values: &mut [i32]) -> Result<()> {
+        debug_assert_eq!(vr.len(), values.len());
+        let f = need!(self, get_integer, "fmi2GetInteger");
+        // SAFETY: both slices have vr.len() elements.
+        let s = unsafe { f(self.comp, vr.as_ptr(), vr.len(), values.as_mut_ptr()) };
+        self.check("fmi2GetInteger", s).map(|_| ())
+    }
+
+    /// fmi2GetBoolean.
+    pub fn get_boolean(&mut self, vr: &[u32], values: &mut [bool]) -> Result<()> {
+        debug_assert_eq!(vr.len(), values.len());
+        let f = need!(self, get_boolean, "fmi2GetBoolean");
+        let mut raw = vec![0i32; vr.len()];
+        // SAFETY: both slices have vr.len() elements.
+        let s = unsafe { f(self.comp, vr.as_ptr(), vr.len(), raw.as_mut_ptr()) };
+        self.check("fmi2GetBoolean", s)?;
+        for (b, r) in values.iter_mut().zip(raw) {
+            *b = r != 0;
+        }
+        Ok(())
+    }
+
     /// fmi2SetString.
     pub fn set_string(&mut self, vr: &[u32], values: &[&str]) -> Result<()> {
         let f = need!(self, set_string, "fmi2SetString");
@@ -435,6 +458,18 @@ impl Slave for Instance {
     }
     fn set_real_input_derivatives(&mut self, vr: &[u32], der: &[f64]) -> Result<()> {
         Instance::set_real_input_derivatives(self, vr, der)
+    }
+    fn set_integer(&mut self, vr: &[u32], values: &[i32]) -> Result<()> {
+        Instance::set_integer(self, vr, values)
+    }
+    fn get_integer(&mut self, vr: &[u32], values: &mut [i32]) -> Result<()> {
+        Instance::get_integer(self, vr, values)
+    }
+    fn set_boolean(&mut self, vr: &[u32], values: &[bool]) -> Result<()> {
+        Instance::set_boolean(self, vr, values)
+    }
+    fn get_boolean(&mut self, vr: &[u32], values: &mut [bool]) -> Result<()> {
+        Instance::get_boolean(self, vr, values)
     }
     fn do_step(&mut self, t: f64, h: f64) -> Result<()> {
         Instance::do_step(self, t, h)

@@ -308,15 +308,39 @@ impl<M: Model> InProcess<M> {
     /// `fmi2GetReal`: in initialization mode the outputs are first brought up to date with
     /// [`fmi2::Model::calculate_initial`] if anything was set since.
     pub fn get_real(&mut self, vr: &[Vr], values: &mut [f64]) -> Result<()> {
-        const F: &str = "fmi2GetReal";
+        self.get_any("fmi2GetReal", vr, VarType::Real, values, |v, r| v.real(r))
+    }
+
+    /// `fmi2GetInteger` (as [`InProcess::get_real`]).
+    pub fn get_integer(&mut self, vr: &[Vr], values: &mut [i32]) -> Result<()> {
+        self.get_any("fmi2GetInteger", vr, VarType::Integer, values, |v, r| {
+            v.int(r)
+        })
+    }
+
+    /// `fmi2GetBoolean` (as [`InProcess::get_real`]).
+    pub fn get_boolean(&mut self, vr: &[Vr], values: &mut [bool]) -> Result<()> {
+        self.get_any("fmi2GetBoolean", vr, VarType::Boolean, values, |v, r| {
+            v.boolean(r)
+        })
+    }
+
+    fn get_any<T>(
+        &mut self,
+        func: &str,
+        vr: &[Vr],
+        ty: VarType,
+        values: &mut [T],
+        read: impl Fn(&Values, Vr) -> T,
+    ) -> Result<()> {
         if vr.len() != values.len() {
             self.calls += 1;
-            return Err(self.fail(F, "vr and value arrays differ in length"));
+            return Err(self.fail(func, "vr and value arrays differ in length"));
         }
-        self.drive(F, |m, sink| m.prepare_get(vr, VarType::Real, sink))?;
+        self.drive(func, |m, sink| m.prepare_get(vr, ty, sink))?;
         let v = self.machine.values();
         for (&r, out) in vr.iter().zip(values.iter_mut()) {
-            *out = v.real(r);
+            *out = read(v, r);
         }
         Ok(())
     }
@@ -398,6 +422,18 @@ impl<M: Model> Slave for InProcess<M> {
     }
     fn set_real_input_derivatives(&mut self, vr: &[u32], der: &[f64]) -> Result<()> {
         InProcess::set_real_input_derivatives(self, vr, der)
+    }
+    fn set_integer(&mut self, vr: &[u32], values: &[i32]) -> Result<()> {
+        InProcess::set_integer(self, vr, values)
+    }
+    fn get_integer(&mut self, vr: &[u32], values: &mut [i32]) -> Result<()> {
+        InProcess::get_integer(self, vr, values)
+    }
+    fn set_boolean(&mut self, vr: &[u32], values: &[bool]) -> Result<()> {
+        InProcess::set_boolean(self, vr, values)
+    }
+    fn get_boolean(&mut self, vr: &[u32], values: &mut [bool]) -> Result<()> {
+        InProcess::get_boolean(self, vr, values)
     }
     fn do_step(&mut self, t: f64, h: f64) -> Result<()> {
         InProcess::do_step(self, t, h)

@@ -31,6 +31,26 @@ pub trait Slave: Send {
     fn get_real(&mut self, vr: &[u32], values: &mut [f64]) -> Result<()>;
     /// Sets first time derivatives of Real inputs (units of the input per second).
     fn set_real_input_derivatives(&mut self, vr: &[u32], der: &[f64]) -> Result<()>;
+    /// Sets Integer variables by value reference.
+    fn set_integer(&mut self, vr: &[u32], values: &[i32]) -> Result<()> {
+        let _ = (vr, values);
+        bail!("{}: this unit has no Integer variables", self.name())
+    }
+    /// Reads Integer variables by value reference.
+    fn get_integer(&mut self, vr: &[u32], values: &mut [i32]) -> Result<()> {
+        let _ = (vr, values);
+        bail!("{}: this unit has no Integer variables", self.name())
+    }
+    /// Sets Boolean variables by value reference.
+    fn set_boolean(&mut self, vr: &[u32], values: &[bool]) -> Result<()> {
+        let _ = (vr, values);
+        bail!("{}: this unit has no Boolean variables", self.name())
+    }
+    /// Reads Boolean variables by value reference.
+    fn get_boolean(&mut self, vr: &[u32], values: &mut [bool]) -> Result<()> {
+        let _ = (vr, values);
+        bail!("{}: this unit has no Boolean variables", self.name())
+    }
     /// Advances from t over h seconds.
     fn do_step(&mut self, t: f64, h: f64) -> Result<()>;
     /// Saves the state into an internal slot.
@@ -193,45 +213,145 @@ pub struct Settings {
     pub threads: Option<usize>,
 }
 
-/// A Real connection: output `from.1` of unit `from.0` → input `to.1` of unit `to.0`.
+/// The FMI base type a connected or recorded variable has. The master holds every value as an
+/// f64 (exact for any Integer and for Booleans as 0/1); Integer and Boolean inputs are set
+/// piecewise constant (never interpolated, no derivatives), and the iterative scheme's
+/// acceleration never hands them a blended value (they take the plain fixed-point update).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub enum Kind {
+    /// fmi2Real.
+    #[default]
+    Real,
+    /// fmi2Integer.
+    Integer,
+    /// fmi2Boolean.
+    Boolean,
+}
+
+/// A connection: output `from.1` of unit `from.0` → input `to.1` of unit `to.0`, both of
+/// type `kind`.
 #[derive(Debug, Clone)]
 pub struct Connection {
     /// (unit index, value reference, name) of the source.
     pub from: (usize, u32, String),
     /// (unit index, value reference, name) of the target input.
     pub to: (usize, u32, String),
+    /// The variables' base type.
+    pub kind: Kind,
+}
+
+/// A recorded variable: (unit index, value reference, name, base type).
+pub type Record = (usize, u32, String, Kind);
+
+/// Positions of the non-Real entries of a unit's inputs or outputs, by type, with their value
+/// references (`None` in [`Unit`] when all are Real: the common case takes one call).
+#[derive(Default)]
+struct Split {
+    real: Vec<usize>,
+    real_vr: Vec<u32>,
+    int: Vec<usize>,
+    int_vr: Vec<u32>,
+    boolean: Vec<usize>,
+    bool_vr: Vec<u32>,
+}
+
+impl Split {
+    fn of(kinds: &[Kind], vrs: &[u32]) -> Option<Split> {
+        if kinds.iter().all(|&k| k == Kind::Real) {
+            return None;
+        }
+        let mut s = Split::default();
+        for (i, (&k, &vr)) in kinds.iter().zip(vrs).enumerate() {
+            let (pos, v) = match k {
+                Kind::Real => (&mut s.real, &mut s.real_vr),
+                Kind::Integer => (&mut s.int, &mut s.int_vr),
+                Kind::Boolean => (&mut s.boolean, &mut s.bool_vr),
+            };
+            pos.push(i);
+            v.push(vr);
+        }
+        Some(s)
+    }
 }
 
 struct Unit {
     slave: Box<dyn Slave>,
     linear: bool,
     in_vr: Vec<u32>,
+    in_kind: Vec<Kind>,
+    in_split: Option<Split>,
+    /// Per input: interpolated (Real input of a unit with linear inputs).
+    interp: Vec<bool>,
     in_conn: Vec<usize>,
     in_val: Vec<f64>,
     in_der: Vec<f64>,
     out_vr: Vec<u32>,
+    out_kind: Vec<Kind>,
+    out_split: Option<Split>,
     out_name: Vec<String>,
     out_val: Vec<f64>,
     stepped: bool,
 }
 
 impl Unit {
-    fn out_pos(&mut self, vr: u32, name: &str) -> usize {
+    fn out_pos(&mut self, vr: u32, name: &str, kind: Kind) -> Result<usize> {
         if let Some(p) = self.out_vr.iter().position(|&v| v == vr) {
-            p
+            if self.out_kind[p] != kind {
+                bail!(
+                    "{}.{name} is read as {:?} and as {kind:?}",
+                    self.slave.name(),
+                    self.out_kind[p]
+                );
+            }
+            Ok(p)
         } else {
             self.out_vr.push(vr);
+            self.out_kind.push(kind);
             self.out_name.push(name.to_string());
             self.out_val.push(0.0);
-            self.out_vr.len() - 1
+            Ok(self.out_vr.len() - 1)
         }
+    }
+
+    /// Groups the inputs and outputs by type once the connections and records are known.
+    fn finish(&mut self) {
+        self.in_split = Split::of(&self.in_kind, &self.in_vr);
+        self.out_split = Split::of(&self.out_kind, &self.out_vr);
+        self.interp = self
+            .in_kind
+            .iter()
+            .map(|&k| self.linear && k == Kind::Real)
+            .collect();
     }
 
     fn read_outputs(&mut self, t: f64) -> Result<()> {
         if self.out_vr.is_empty() {
             return Ok(());
         }
-        self.slave.get_real(&self.out_vr, &mut self.out_val)?;
+        match &self.out_split {
+            None => self.slave.get_real(&self.out_vr, &mut self.out_val)?,
+            Some(s) => {
+                let mut r = vec![0.0; s.real.len()];
+                self.slave.get_real(&s.real_vr, &mut r)?;
+                for (&p, v) in s.real.iter().zip(r) {
+                    self.out_val[p] = v;
+                }
+                if !s.int.is_empty() {
+                    let mut r = vec![0; s.int.len()];
+                    self.slave.get_integer(&s.int_vr, &mut r)?;
+                    for (&p, v) in s.int.iter().zip(r) {
+                        self.out_val[p] = v as f64;
+                    }
+                }
+                if !s.boolean.is_empty() {
+                    let mut r = vec![false; s.boolean.len()];
+                    self.slave.get_boolean(&s.bool_vr, &mut r)?;
+                    for (&p, v) in s.boolean.iter().zip(r) {
+                        self.out_val[p] = if v { 1.0 } else { 0.0 };
+                    }
+                }
+            }
+        }
         for (v, name) in self.out_val.iter().zip(&self.out_name) {
             if !v.is_finite() {
                 let mut msg = format!("{}: output {name} is {v} at t = {t} s", self.slave.name());
@@ -248,12 +368,46 @@ impl Unit {
         if self.in_vr.is_empty() {
             return Ok(());
         }
-        self.slave.set_real(&self.in_vr, &self.in_val)?;
+        self.write_values()?;
         if self.linear {
-            self.slave
-                .set_real_input_derivatives(&self.in_vr, &self.in_der)?;
+            match &self.in_split {
+                None => self
+                    .slave
+                    .set_real_input_derivatives(&self.in_vr, &self.in_der)?,
+                Some(s) if !s.real.is_empty() => {
+                    let d: Vec<f64> = s.real.iter().map(|&p| self.in_der[p]).collect();
+                    self.slave.set_real_input_derivatives(&s.real_vr, &d)?
+                }
+                Some(_) => {}
+            }
         }
         Ok(())
+    }
+
+    /// Sets the input values (Integer inputs rounded, Boolean ones true unless 0).
+    fn write_values(&mut self) -> Result<()> {
+        match &self.in_split {
+            None => self.slave.set_real(&self.in_vr, &self.in_val),
+            Some(s) => {
+                if !s.real.is_empty() {
+                    let v: Vec<f64> = s.real.iter().map(|&p| self.in_val[p]).collect();
+                    self.slave.set_real(&s.real_vr, &v)?;
+                }
+                if !s.int.is_empty() {
+                    let v: Vec<i32> = s
+                        .int
+                        .iter()
+                        .map(|&p| self.in_val[p].round() as i32)
+                        .collect();
+                    self.slave.set_integer(&s.int_vr, &v)?;
+                }
+                if !s.boolean.is_empty() {
+                    let v: Vec<bool> = s.boolean.iter().map(|&p| self.in_val[p] != 0.0).collect();
+                    self.slave.set_boolean(&s.bool_vr, &v)?;
+                }
+                Ok(())
+            }
+        }
     }
 
     /// Inputs (already in in_val/in_der) → step → outputs.
@@ -312,6 +466,8 @@ pub struct UnitStatistics {
 pub struct Master {
     units: Vec<Unit>,
     conns: Vec<Connection>,
+    /// The Integer and Boolean connections.
+    discrete: Vec<usize>,
     /// (unit, position in out_val) of each connection's source.
     src: Vec<(usize, usize)>,
     /// The connections per receiving unit (with its index): the blocks of the convergence
@@ -352,12 +508,12 @@ pub fn step_count(start: f64, stop: f64, h: f64) -> u64 {
 }
 
 impl Master {
-    /// Builds a master over `slaves` with Real `connections`, recording `record`
-    /// ((unit, value reference, name) triples, Real). Checks the settings and capabilities.
+    /// Builds a master over `slaves` with `connections`, recording `record`. Checks the
+    /// settings and capabilities.
     pub fn new(
         slaves: Vec<Box<dyn Slave>>,
         connections: Vec<Connection>,
-        record: Vec<(usize, u32, String)>,
+        record: Vec<Record>,
         settings: Settings,
     ) -> Result<Master> {
         if !(settings.step > 0.0 && settings.step.is_finite()) {
@@ -380,10 +536,15 @@ impl Master {
                 linear: false,
                 slave,
                 in_vr: vec![],
+                in_kind: vec![],
+                in_split: None,
+                interp: vec![],
                 in_conn: vec![],
                 in_val: vec![],
                 in_der: vec![],
                 out_vr: vec![],
+                out_kind: vec![],
+                out_split: None,
                 out_name: vec![],
                 out_val: vec![],
                 stepped: false,
@@ -402,21 +563,22 @@ impl Master {
                     c.to.2
                 );
             }
-            let p = units[c.from.0].out_pos(c.from.1, &c.from.2);
+            let p = units[c.from.0].out_pos(c.from.1, &c.from.2, c.kind)?;
             src.push((c.from.0, p));
             let u = &mut units[c.to.0];
             u.in_vr.push(c.to.1);
+            u.in_kind.push(c.kind);
             u.in_conn.push(ci);
             u.in_val.push(0.0);
             u.in_der.push(0.0);
         }
         let rec: Vec<(usize, usize)> = record
             .iter()
-            .map(|(u, vr, name)| {
+            .map(|(u, vr, name, kind)| {
                 if *u >= n {
                     Err(anyhow!("recorded variable {name} refers to a missing unit"))
                 } else {
-                    Ok((*u, units[*u].out_pos(*vr, name)))
+                    Ok((*u, units[*u].out_pos(*vr, name, *kind)?))
                 }
             })
             .collect::<Result<_>>()?;
@@ -434,6 +596,9 @@ impl Master {
                     ));
                 }
             }
+        }
+        for u in &mut units {
+            u.finish();
         }
         if settings.algorithm == Algorithm::Iterative {
             for u in &units {
@@ -493,8 +658,15 @@ impl Master {
             .filter(|(_, u)| !u.in_conn.is_empty())
             .map(|(i, u)| (i, u.in_conn.clone()))
             .collect();
+        let discrete = connections
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.kind != Kind::Real)
+            .map(|(i, _)| i)
+            .collect();
         Ok(Master {
             units,
+            discrete,
             conns: connections,
             src,
             unit_blocks,
@@ -695,6 +867,7 @@ impl Master {
                 return Ok((rounds, best.1));
             }
             accel.next(k, &mut x, &xt);
+            Self::keep_discrete(&self.discrete, &mut x, &xt);
             k += 1;
         }
     }
@@ -723,9 +896,17 @@ impl Master {
             for (k, &c) in u.in_conn.iter().enumerate() {
                 u.in_val[k] = x[c];
             }
-            u.slave.set_real(&u.in_vr, &u.in_val)?;
+            u.write_values()?;
         }
         Ok(())
+    }
+
+    /// Integer and Boolean connections take the plain fixed-point update `xt`, never an
+    /// accelerated blend.
+    fn keep_discrete(discrete: &[usize], x: &mut [f64], xt: &[f64]) {
+        for &c in discrete {
+            x[c] = xt[c];
+        }
     }
 
     fn choose_parallel(&mut self) {
@@ -796,7 +977,7 @@ impl Master {
         for u in &mut self.units {
             for (k, &c) in u.in_conn.iter().enumerate() {
                 u.in_val[k] = self.cur[c];
-                u.in_der[k] = if u.linear {
+                u.in_der[k] = if u.interp[k] {
                     (self.cur[c] - self.prev[c]) / h
                 } else {
                     0.0
@@ -822,9 +1003,9 @@ impl Master {
         let mut vals = std::mem::take(&mut self.scratch);
         for oi in 0..self.order.len() {
             let d = self.order[oi];
-            let linear = self.units[d].linear;
             vals.clear();
-            for &c in &self.units[d].in_conn {
+            for (k, &c) in self.units[d].in_conn.iter().enumerate() {
+                let linear = self.units[d].interp[k];
                 let (s, p) = self.src[c];
                 let (value, der) = if self.units[s].stepped {
                     let new = self.units[s].out_val[p];
@@ -882,7 +1063,7 @@ impl Master {
                     self.x[c] = self.units[s].out_val[p];
                 }
                 let u = &mut self.units[d];
-                if u.linear {
+                if u.interp[j] {
                     u.in_val[j] = self.cur[c];
                     u.in_der[j] = (self.x[c] - self.cur[c]) / h;
                 } else {
@@ -915,7 +1096,7 @@ impl Master {
             } else {
                 for u in &mut self.units {
                     for (j, &c) in u.in_conn.iter().enumerate() {
-                        if u.linear {
+                        if u.interp[j] {
                             u.in_val[j] = self.cur[c];
                             u.in_der[j] = (self.x[c] - self.cur[c]) / h;
                         } else {
@@ -951,6 +1132,7 @@ impl Master {
                 break;
             }
             self.accel.next(k - 1, &mut self.x, &self.xt);
+            Self::keep_discrete(&self.discrete, &mut self.x, &self.xt);
         }
         self.accel.end_window();
         std::mem::swap(&mut self.prev, &mut self.cur);

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::fmu::{Fmu, OpenOptions};
 use crate::master::{
     AccelerationKind, Algorithm, Connection, InitializationSettings, InputMode, IterationSettings,
-    Master, Settings, Slave,
+    Kind, Master, Record, Settings, Slave,
 };
 use crate::model_description::{BaseType, Causality, ModelDescription, ScalarVariable};
 
@@ -216,8 +216,8 @@ pub struct System {
     pub fmus: Vec<Fmu>,
     /// Connections (patterns expanded).
     pub connections: Vec<Connection>,
-    /// Recorded variables (unit, vr, full name).
-    pub record: Vec<(usize, u32, String)>,
+    /// Recorded variables (unit, vr, full name, base type).
+    pub record: Vec<Record>,
     /// Master settings after overrides.
     pub settings: Settings,
     /// CSV path.
@@ -498,16 +498,16 @@ impl System {
                         ),
                     ));
                 }
-                if fv.base_type != BaseType::Real {
+                let Some(kind) = kind_of(fv.base_type) else {
                     return Err(err_at(
                         file,
                         &jp,
                         format!(
-                            "{fname}: only Real connections are supported, this is {:?}",
-                            fv.base_type
+                            "{fname}: String connections are not supported (Real, Integer, \
+                             Enumeration and Boolean are)"
                         ),
                     ));
-                }
+                };
                 if let (Some(a), Some(b)) = (&fv.unit, &tv.unit)
                     && a != b
                 {
@@ -526,6 +526,7 @@ impl System {
                 connections.push(Connection {
                     from: (fi, fv.value_reference, fv.name.clone()),
                     to: (ti, tv.value_reference, tv.name.clone()),
+                    kind,
                 });
             }
         }
@@ -645,11 +646,14 @@ impl System {
             None => {
                 for (i, f) in fmus.iter().enumerate() {
                     for v in &f.md.variables {
-                        if v.causality == Causality::Output && v.base_type == BaseType::Real {
+                        if v.causality == Causality::Output
+                            && let Some(kind) = kind_of(v.base_type)
+                        {
                             record.push((
                                 i,
                                 v.value_reference,
                                 format!("{}.{}", instances[i], v.name),
+                                kind,
                             ));
                         }
                     }
@@ -668,14 +672,23 @@ impl System {
                         ));
                     }
                     for (_, v) in found {
-                        if v.base_type != BaseType::Real {
+                        let Some(kind) = kind_of(v.base_type) else {
                             return Err(err_at(
                                 file,
                                 &jp,
-                                format!("{}: only Real variables can be recorded", v.name),
+                                format!(
+                                    "{}: String variables cannot be recorded (Real, Integer, \
+                                     Enumeration and Boolean can)",
+                                    v.name
+                                ),
                             ));
-                        }
-                        record.push((i, v.value_reference, format!("{}.{}", instances[i], v.name)));
+                        };
+                        record.push((
+                            i,
+                            v.value_reference,
+                            format!("{}.{}", instances[i], v.name),
+                            kind,
+                        ));
                     }
                 }
             }
@@ -774,6 +787,17 @@ impl System {
                 to: format!("{}.{}", self.instances[c.to.0], c.to.2),
             })
             .collect()
+    }
+}
+
+/// How the master exchanges a variable of this base type (Enumerations travel as Integers);
+/// `None` for String.
+fn kind_of(t: BaseType) -> Option<Kind> {
+    match t {
+        BaseType::Real => Some(Kind::Real),
+        BaseType::Integer | BaseType::Enumeration => Some(Kind::Integer),
+        BaseType::Boolean => Some(Kind::Boolean),
+        BaseType::String => None,
     }
 }
 

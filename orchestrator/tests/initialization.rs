@@ -10,7 +10,7 @@
 
 use cosim::master::{
     AccelerationKind, Algorithm, Connection, InitializationSettings, InputMode, IterationSettings,
-    Master, Settings, Slave,
+    Kind, Master, Settings, Slave,
 };
 use cosim::testing::LinearMap;
 
@@ -139,6 +139,7 @@ fn beam_on_springs(init: InitializationSettings) -> Master {
             conns.push(Connection {
                 from: (from, out + i, format!("y[{i}]")),
                 to: (to, i, format!("u[{i}]")),
+                kind: Kind::Real,
             });
         }
     }
@@ -232,16 +233,18 @@ fn feed_through_chains_take_as_many_rounds_as_plain_iteration() {
         Connection {
             from: (0, out, "y".into()),
             to: (1, 0, "u".into()),
+            kind: Kind::Real,
         },
         Connection {
             from: (1, out, "y".into()),
             to: (2, 0, "u".into()),
+            kind: Kind::Real,
         },
     ];
     let mut m = Master::new(
         slaves,
         conns,
-        vec![(2, out, "y".into())],
+        vec![(2, out, "y".into(), Kind::Real)],
         settings(InitializationSettings::default()),
     )
     .unwrap();

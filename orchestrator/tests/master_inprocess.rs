@@ -3,7 +3,7 @@
 
 use cosim::master::{
     AccelerationKind, Algorithm, Connection, InitializationSettings, InputMode, IterationSettings,
-    Master, Settings, Slave,
+    Kind, Master, Settings, Slave,
 };
 use cosim::testing::{Oscillator, TwoMass, vr};
 
@@ -14,14 +14,17 @@ fn connections() -> Vec<Connection> {
         Connection {
             from: (0, vr::FC, "F_c".into()),
             to: (1, vr::F, "F".into()),
+            kind: Kind::Real,
         },
         Connection {
             from: (1, vr::X, "x".into()),
             to: (0, vr::X_OTHER, "x_other".into()),
+            kind: Kind::Real,
         },
         Connection {
             from: (1, vr::V, "v".into()),
             to: (0, vr::V_OTHER, "v_other".into()),
+            kind: Kind::Real,
         },
     ]
 }
@@ -61,7 +64,10 @@ fn run_with(s: Settings) -> (f64, f64) {
         Box::new(Oscillator::new("A", sys.a)),
         Box::new(Oscillator::new("B", sys.b)),
     ];
-    let record = vec![(0, vr::X, "A.x".into()), (1, vr::X, "B.x".into())];
+    let record = vec![
+        (0, vr::X, "A.x".into(), Kind::Real),
+        (1, vr::X, "B.x".into(), Kind::Real),
+    ];
     let mut m = Master::new(slaves, connections(), record, s).unwrap();
     let mut err = 0.0f64;
     m.run(|_, t, v| {
@@ -320,6 +326,7 @@ fn gauss_seidel_order_is_topological_and_cycles_are_reported() {
     let conns = |a: usize, b: usize| Connection {
         from: (a, vr::X, "x".into()),
         to: (b, vr::F, "F".into()),
+        kind: Kind::Real,
     };
     let (o, broken) = cosim::master::topological_order(3, &[conns(2, 0), conns(0, 1)]);
     assert_eq!(o, vec![2, 0, 1]);
@@ -363,7 +370,12 @@ fn parallel_threads_give_the_sequential_result_bit_for_bit() {
         seq.stop = 0.5;
         let mut par = seq.clone();
         par.threads = Some(2);
-        let record = || vec![(0, vr::X, "A.x".to_string()), (1, vr::X, "B.x".to_string())];
+        let record = || {
+            vec![
+                (0, vr::X, "A.x".to_string(), Kind::Real),
+                (1, vr::X, "B.x".to_string(), Kind::Real),
+            ]
+        };
         let sys = TwoMass::default();
         let mut rows = Vec::new();
         for s in [seq, par] {
