@@ -131,6 +131,50 @@ pub struct IterationSpec {
     pub scheme: Option<Sweep>,
 }
 
+/// Settings of the initial coupling (docs/cosim.md §2), each overriding its default: the
+/// iteration's `max`, `tolerance`, `relative_tolerance` and `on_divergence`, and IQN-ILS with
+/// relaxation 1 and filter 1e-6 whatever the steps use.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitializationSpec {
+    /// Acceleration of the rounds (default iqn-ils).
+    pub acceleration: Option<AccelerationKind>,
+    /// ω of `constant`, first factor of Aitken and IQN-ILS (default 1).
+    pub relaxation: Option<f64>,
+    /// Most rounds beyond one per unit plus one (default: `iteration.max`, else 100).
+    pub max: Option<usize>,
+    /// Absolute residual limit (default: the iteration's).
+    pub tolerance: Option<f64>,
+    /// Relative residual limit (default: the iteration's).
+    pub relative_tolerance: Option<f64>,
+    /// IQN-ILS filter: secant columns with less than this fraction of their norm orthogonal
+    /// to the newer ones are dropped (default 1e-6).
+    pub filter: Option<f64>,
+    /// Not settling: warn (default: the iteration's policy) or error.
+    pub on_divergence: Option<OnDivergence>,
+}
+
+/// The initial coupling's settings from the iteration's (`it`, with its resolved limits
+/// `tolerance`, `relative_tolerance`) and the explicit `init` block.
+fn initialization_settings(
+    it: &IterationSpec,
+    tolerance: Option<f64>,
+    relative_tolerance: Option<f64>,
+    init: &InitializationSpec,
+) -> InitializationSettings {
+    let d = InitializationSettings::default();
+    let on_div = init.on_divergence.or(it.on_divergence);
+    InitializationSettings {
+        acceleration: init.acceleration.unwrap_or(d.acceleration),
+        relaxation: init.relaxation.unwrap_or(d.relaxation),
+        max: init.max.or(it.max).unwrap_or(d.max),
+        tolerance: init.tolerance.or(tolerance),
+        relative_tolerance: init.relative_tolerance.or(relative_tolerance),
+        filter: init.filter.unwrap_or(d.filter),
+        fail_on_divergence: on_div == Some(OnDivergence::Error),
+    }
+}
+
 /// How units step inside one iteration of the iterative algorithm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -164,6 +208,9 @@ pub struct MasterSpec {
     /// Iterative settings.
     #[serde(default)]
     pub iteration: Option<IterationSpec>,
+    /// Initial-coupling settings.
+    #[serde(default)]
+    pub initialization: Option<InitializationSpec>,
     /// 1: never step units in parallel threads.
     #[serde(default)]
     pub threads: Option<usize>,
@@ -611,14 +658,14 @@ impl System {
                 serial: it.scheme == Some(Sweep::Serial),
             },
             // The initial coupling shares the limits of the iteration; its acceleration stays
-            // IQN-ILS whatever the steps use, since plain rounds diverge on stiff static loops.
-            initialization: InitializationSettings {
-                max: it.max.unwrap_or(InitializationSettings::default().max),
+            // IQN-ILS whatever the steps use (plain rounds diverge on stiff static loops) unless
+            // `master.initialization` says otherwise.
+            initialization: initialization_settings(
+                &it,
                 tolerance,
                 relative_tolerance,
-                fail_on_divergence: it.on_divergence == Some(OnDivergence::Error),
-                ..InitializationSettings::default()
-            },
+                &m.initialization.clone().unwrap_or_default(),
+            ),
             threads: m.threads,
         };
         if settings.algorithm == Algorithm::Iterative {
@@ -930,6 +977,40 @@ mod tests {
             e.contains("fmus.a.parameters") && e.contains("\"k\" is given twice"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn the_initialization_block_overrides_its_defaults_only() {
+        let it = IterationSpec {
+            max: Some(20),
+            on_divergence: Some(OnDivergence::Error),
+            ..IterationSpec::default()
+        };
+        let plain = initialization_settings(&it, None, Some(1e-8), &InitializationSpec::default());
+        assert_eq!(plain.acceleration, AccelerationKind::IqnIls);
+        assert_eq!((plain.max, plain.relative_tolerance), (20, Some(1e-8)));
+        assert!(plain.fail_on_divergence && plain.relaxation == 1.0 && plain.filter == 1e-6);
+        let s = parse(
+            Path::new("x.json"),
+            r#"{"fmus": {}, "master": {"algorithm": "jacobi", "step": 0.1,
+                "initialization": {"acceleration": "aitken", "relaxation": 0.4, "max": 7,
+                                   "relative_tolerance": 1e-12, "on_divergence": "warn"}}}"#,
+        )
+        .unwrap();
+        let init = s.master.initialization.unwrap();
+        let set = initialization_settings(&it, None, Some(1e-8), &init);
+        assert_eq!(set.acceleration, AccelerationKind::Aitken);
+        assert_eq!((set.relaxation, set.max), (0.4, 7));
+        assert_eq!(set.relative_tolerance, Some(1e-12));
+        assert!(!set.fail_on_divergence);
+        let e = parse(
+            Path::new("x.json"),
+            r#"{"fmus": {}, "master": {"algorithm": "jacobi", "step": 0.1,
+                "initialization": {"rounds": 3}}}"#,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("rounds"), "{e}");
     }
 
     #[test]

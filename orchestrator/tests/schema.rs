@@ -30,7 +30,10 @@ fn schema_fields_match_the_parser() {
                        "inputs": "linear", "order": ["a"], "threads": 1,
                        "iteration": {"max": 3, "tolerance": 0, "relative_tolerance": 0,
                                      "acceleration": "aitken", "relaxation": 0.5, "reuse": 1,
-                                     "scheme": "serial", "on_divergence": "error"}},
+                                     "scheme": "serial", "on_divergence": "error"},
+                       "initialization": {"acceleration": "none", "relaxation": 1, "max": 3,
+                                          "tolerance": 0, "relative_tolerance": 0,
+                                          "filter": 1e-6, "on_divergence": "warn"}},
             "output": {"path": "r.csv", "variables": ["a.y"], "every": 2}}"#,
     )
     .unwrap();
@@ -45,6 +48,10 @@ fn schema_fields_match_the_parser() {
     assert_eq!(
         keys(&p["master"]["properties"]["iteration"]["properties"]),
         keys(&full["master"]["iteration"])
+    );
+    assert_eq!(
+        keys(&p["master"]["properties"]["initialization"]["properties"]),
+        keys(&full["master"]["initialization"])
     );
     assert_eq!(keys(&p["output"]["properties"]), keys(&full["output"]));
     // Every enum value of the schema is accepted by the parser.
