@@ -110,7 +110,7 @@ pub fn creepages(
 ) -> [f64; 3] {
     let (sd, cd) = c.delta.sin_cos();
     let omega = speed / r0;
-    let xc = c.lead * psi.sin();
+    let xc = c.lead_x(psi);
     let spin = omega + dbeta;
     let sx = dx + speed * (1.0 - c.r / r0) - c.r * dbeta - c.a * dpsi;
     let sy = dy + c.r * dphi - speed * psi * c.r / r0 + (omega * phi + dpsi) * xc - rail.vy;
@@ -491,7 +491,7 @@ impl Car {
             let mut f = [nrm[0] * n, nrm[1] * n, nrm[2] * n];
             let mut mz = 0.0;
             // The yawed wheel touches the rail ahead of (or behind) its centre (trace line).
-            let xc = c.lead * psi.sin();
+            let xc = c.lead_x(psi);
             if n > 0.0 {
                 let n13 = n.cbrt();
                 let n23 = n13 * n13;

@@ -79,6 +79,14 @@ pub struct WheelContact {
     pub c33: f64,
 }
 
+impl WheelContact {
+    /// x of the contact point from the wheelset centre (track axes, m) at wheelset yaw `psi`
+    /// (rad): the trace line's lead.
+    pub fn lead_x(&self, psi: f64) -> f64 {
+        self.lead * psi.sin()
+    }
+}
+
 /// One row of the table.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
 pub struct ContactRow {
