@@ -331,10 +331,12 @@ impl Unit {
         match &self.out_split {
             None => self.slave.get_real(&self.out_vr, &mut self.out_val)?,
             Some(s) => {
-                let mut r = vec![0.0; s.real.len()];
-                self.slave.get_real(&s.real_vr, &mut r)?;
-                for (&p, v) in s.real.iter().zip(r) {
-                    self.out_val[p] = v;
+                if !s.real.is_empty() {
+                    let mut r = vec![0.0; s.real.len()];
+                    self.slave.get_real(&s.real_vr, &mut r)?;
+                    for (&p, v) in s.real.iter().zip(r) {
+                        self.out_val[p] = v;
+                    }
                 }
                 if !s.int.is_empty() {
                     let mut r = vec![0; s.int.len()];
