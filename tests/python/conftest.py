@@ -38,6 +38,23 @@ def build_pythonfmu(script, out, name, *flags):
     return str(fmu)
 
 
+def fmpy_slave(path, name):
+    """An instantiated FMPy FMU2Slave of the FMU at `path` named `name`, and its value
+    references by variable name."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(path)
+    s = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=extract(path),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName=name,
+    )
+    s.instantiate()
+    return s, {v.name: v.valueReference for v in md.modelVariables}
+
+
 def cosim_run(system_file):
     """`cosim run -q SYSTEM_FILE` (the release binary, env COSIM_BIN); fails the test with cosim's
     message if the run fails."""

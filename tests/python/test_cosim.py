@@ -9,11 +9,9 @@ import textwrap
 
 import numpy as np
 import pytest
-from fmpy import read_model_description, simulate_fmu
-from fmpy.fmi2 import FMU2Slave
-from fmpy import extract
+from fmpy import simulate_fmu
 
-from conftest import ROOT, build_pythonfmu, cosim_run, fmu_path
+from conftest import ROOT, build_pythonfmu, cosim_run, fmpy_slave, fmu_path
 
 
 OSC = {"m": 1.0, "k": 10.0, "c": 0.1, "x0": 1.0, "v0": 0.0}
@@ -99,16 +97,7 @@ def fmpy_gauss_seidel(osc_path, lag_path, h, n_steps, lag_params):
     lag with the oscillator's new position), written with FMPy."""
     units = {}
     for name, path in [("osc", osc_path), ("lag", lag_path)]:
-        md = read_model_description(path)
-        vrs = {v.name: v.valueReference for v in md.modelVariables}
-        s = FMU2Slave(
-            guid=md.guid,
-            unzipDirectory=extract(path),
-            modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName=name,
-        )
-        s.instantiate()
-        units[name] = (s, vrs)
+        units[name] = fmpy_slave(path, name)
     osc, ov = units["osc"]
     lag, lv = units["lag"]
     osc.setReal([ov[k] for k in OSC], list(OSC.values()))

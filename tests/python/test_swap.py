@@ -13,10 +13,8 @@ import pathlib
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
 
-from conftest import ROOT, build_pythonfmu, cosim_run, fmu_path
+from conftest import ROOT, build_pythonfmu, cosim_run, fmpy_slave, fmu_path
 
 EXAMPLE = ROOT / "examples" / "moving_load_80kmh.json"
 SCRIPT = ROOT / "examples" / "moving_load" / "moving_load.py"
@@ -61,18 +59,6 @@ def run_cosim(system, tmp_path, name):
 
 def columns(res, prefix, suffix):
     return np.array([v for k, v in res.items() if k.startswith(prefix) and k.endswith(suffix)]).T
-
-
-def fmpy_slave(path, name):
-    md = read_model_description(path)
-    s = FMU2Slave(
-        guid=md.guid,
-        unzipDirectory=extract(path),
-        modelIdentifier=md.coSimulation.modelIdentifier,
-        instanceName=name,
-    )
-    s.instantiate()
-    return s, {v.name: v.valueReference for v in md.modelVariables}
 
 
 def at_rest(path, name, params):
