@@ -29,120 +29,120 @@ fmi2::variables! {
     pub struct Params {
         /// Height of each pier from the fixed base to the top of the pier shaft (under the cap), m.
         /// Default 50 m, the paper's "high pier" (reference paper §4.2; 5 m for the short pier).
-        #[fmi(parameter, "pier[{p}].height", "m", for p in piers, desc = "Height of pier p from its fixed base to the underside of the cap (paper: 50 m high, 5 m short pier)")]
+        #[fmi(parameter, "pier[{p}].height", "m", for p in piers, desc = "Height of pier p from its fixed base to the underside of the cap (paper: 50 m high, 5 m short pier)", min = 1.0, max = 500.0)]
         pub pier_height: Vec<f64> = 50.0,
         /// Pier Young's modulus, Pa. C40 concrete, 3.25×10⁴ MPa (GB 50010-2010 Table 4.1.5;
         /// docs/references.md).
-        #[fmi(parameter, "pier.E", "Pa", desc = "Pier Young's modulus (C40, GB 50010-2010 Table 4.1.5)")]
+        #[fmi(parameter, "pier.E", "Pa", desc = "Pier Young's modulus (C40, GB 50010-2010 Table 4.1.5)", min = 1e8, max = 1e12)]
         pub pier_e: f64 = 3.25e10,
         /// Pier shear modulus, Pa: G = 0.4·E (GB 50010-2010 §4.1.8; docs/references.md).
-        #[fmi(parameter, "pier.G", "Pa", desc = "Pier shear modulus (0.4 E, GB 50010-2010 4.1.8)")]
+        #[fmi(parameter, "pier.G", "Pa", desc = "Pier shear modulus (0.4 E, GB 50010-2010 4.1.8)", min = 1e8, max = 1e12)]
         pub pier_g: f64 = 0.4 * 3.25e10,
         /// Pier section area, m²: solid 3.8 m × 2.0 m, 7.60 m² (paper Fig. 13; docs/references.md).
-        #[fmi(parameter, "pier.A", "m2", desc = "Pier section area (solid 3.8 m x 2.0 m)")]
+        #[fmi(parameter, "pier.A", "m2", desc = "Pier section area (solid 3.8 m x 2.0 m)", min = 1e-3, max = 1000.0)]
         pub pier_area: f64 = 7.60,
         /// Pier second moment for lateral (y) bending, m⁴: 2.0·3.8³/12 = 9.145 (docs/references.md).
-        #[fmi(parameter, "pier.I_lat", "m4", desc = "Pier second moment for lateral (y) bending")]
+        #[fmi(parameter, "pier.I_lat", "m4", desc = "Pier second moment for lateral (y) bending", min = 1e-4, max = 1e4)]
         pub pier_i_lat: f64 = 9.145,
         /// Pier second moment for longitudinal (x) bending, m⁴: 3.8·2.0³/12 = 2.533
         /// (docs/references.md).
-        #[fmi(parameter, "pier.I_long", "m4", desc = "Pier second moment for longitudinal (x) bending")]
+        #[fmi(parameter, "pier.I_long", "m4", desc = "Pier second moment for longitudinal (x) bending", min = 1e-4, max = 1e4)]
         pub pier_i_long: f64 = 2.533,
         /// Pier St-Venant torsion constant, m⁴: 6.79 (exact rectangle series; docs/references.md).
-        #[fmi(parameter, "pier.J", "m4", desc = "Pier torsion constant")]
+        #[fmi(parameter, "pier.J", "m4", desc = "Pier torsion constant", min = 1e-4, max = 1e4)]
         pub pier_j: f64 = 6.79,
         /// Pier mass per unit height, kg/m: 2500 kg/m³ × 7.60 m² = 19 000 (GB 50010 §4.1.8 density;
         /// docs/references.md).
-        #[fmi(parameter, "pier.mass_per_length", "kg/m", desc = "Pier mass per unit height")]
+        #[fmi(parameter, "pier.mass_per_length", "kg/m", desc = "Pier mass per unit height", min = 10.0, max = 1e6)]
         pub pier_mass: f64 = 19_000.0,
         /// Pier mass moment of inertia about its axis per unit height, kg·m²/m: ρ(I_lat + I_long)
         /// = 2500 × 11.678 = 29 195 (computed from the rows above).
-        #[fmi(parameter, "pier.polar_mass", "kg.m2/m", desc = "Pier mass moment of inertia about its axis per unit height")]
+        #[fmi(parameter, "pier.polar_mass", "kg.m2/m", desc = "Pier mass moment of inertia about its axis per unit height", min = 1.0, max = 1e8)]
         pub pier_polar_mass: f64 = 2500.0 * (9.145 + 2.533),
         /// Target pier element length, m (5 m: 10 elements on a 50 m pier; see the convergence
         /// table in docs/bridge.md).
-        #[fmi(parameter, "pier.element_length", "m", desc = "Target pier element length")]
+        #[fmi(parameter, "pier.element_length", "m", desc = "Target pier element length", min = 0.1, max = 100.0)]
         pub pier_element_length: f64 = 5.0,
         /// Pier-cap mass, kg: ≈ 8.0 × 2.4 × 2.0 m of RC ≈ 96 t (docs/references.md, [E]).
-        #[fmi(parameter, "cap.mass", "kg", desc = "Pier-cap mass (rigid body above the pier top)")]
+        #[fmi(parameter, "cap.mass", "kg", desc = "Pier-cap mass (rigid body above the pier top)", min = 0.0, max = 1e7)]
         pub cap_mass: f64 = CAP.3,
         /// Cap depth, m (2.0 m, docs/references.md [E]); the cap's mass centre is half of it above
         /// the pier top.
-        #[fmi(parameter, "cap.height", "m", desc = "Pier-cap depth (mass centre at half of it)")]
+        #[fmi(parameter, "cap.height", "m", desc = "Pier-cap depth (mass centre at half of it)", min = 0.0, max = 20.0)]
         pub cap_height: f64 = CAP.2,
         /// Cap moment of inertia about x through its mass centre, kg·m²: solid box of 96 t,
         /// m(b² + c²)/12 over the 8.0 × 2.0 m cross-section (computed from docs/references.md).
-        #[fmi(parameter, "cap.Jx", "kg.m2", desc = "Cap moment of inertia about x through its mass centre")]
+        #[fmi(parameter, "cap.Jx", "kg.m2", desc = "Cap moment of inertia about x through its mass centre", min = 0.0, max = 1e10)]
         pub cap_jx: f64 = CAP.3 * (CAP.1 * CAP.1 + CAP.2 * CAP.2) / 12.0,
         /// Cap moment of inertia about y through its mass centre, kg·m² (2.4 × 2.0 m).
-        #[fmi(parameter, "cap.Jy", "kg.m2", desc = "Cap moment of inertia about y through its mass centre")]
+        #[fmi(parameter, "cap.Jy", "kg.m2", desc = "Cap moment of inertia about y through its mass centre", min = 0.0, max = 1e10)]
         pub cap_jy: f64 = CAP.3 * (CAP.0 * CAP.0 + CAP.2 * CAP.2) / 12.0,
         /// Cap moment of inertia about z through its mass centre, kg·m² (2.4 × 8.0 m).
-        #[fmi(parameter, "cap.Jz", "kg.m2", desc = "Cap moment of inertia about z through its mass centre")]
+        #[fmi(parameter, "cap.Jz", "kg.m2", desc = "Cap moment of inertia about z through its mass centre", min = 0.0, max = 1e10)]
         pub cap_jz: f64 = CAP.3 * (CAP.0 * CAP.0 + CAP.1 * CAP.1) / 12.0,
         /// Bearing height between cap top and girder soffit, m: 0.2 m, typical of GPZ pot bearings
         /// for this load class (JT/T 391 catalogue heights 0.15–0.3 m; [E]).
-        #[fmi(parameter, "bearing.height", "m", desc = "Bearing height between cap top and girder soffit")]
+        #[fmi(parameter, "bearing.height", "m", desc = "Bearing height between cap top and girder soffit", min = 0.0, max = 10.0)]
         pub bearing_height: f64 = 0.2,
         /// Girder Young's modulus, Pa: C50, 3.45×10⁴ MPa (GB 50010-2010 Table 4.1.5; docs/references.md).
-        #[fmi(parameter, "girder.E", "Pa", desc = "Girder Young's modulus (C50, GB 50010-2010 Table 4.1.5)")]
+        #[fmi(parameter, "girder.E", "Pa", desc = "Girder Young's modulus (C50, GB 50010-2010 Table 4.1.5)", min = 1e8, max = 1e12)]
         pub girder_e: f64 = 3.45e10,
         /// Girder shear modulus, Pa: 0.4·E (GB 50010-2010 §4.1.8).
-        #[fmi(parameter, "girder.G", "Pa", desc = "Girder shear modulus (0.4 E)")]
+        #[fmi(parameter, "girder.G", "Pa", desc = "Girder shear modulus (0.4 E)", min = 1e8, max = 1e12)]
         pub girder_g: f64 = 0.4 * 3.45e10,
         /// Girder section area, m² (4.73, representative 9.3 m × 1.8 m single-cell box,
         /// docs/references.md [C]).
-        #[fmi(parameter, "girder.A", "m2", desc = "Girder section area")]
+        #[fmi(parameter, "girder.A", "m2", desc = "Girder section area", min = 1e-3, max = 1000.0)]
         pub girder_area: f64 = 4.73,
         /// Girder second moment for vertical bending, m⁴ (2.09, docs/references.md [C]).
-        #[fmi(parameter, "girder.I_vert", "m4", desc = "Girder second moment for vertical bending")]
+        #[fmi(parameter, "girder.I_vert", "m4", desc = "Girder second moment for vertical bending", min = 1e-4, max = 1e4)]
         pub girder_i_vert: f64 = 2.09,
         /// Girder second moment for lateral bending, m⁴ (26.1, docs/references.md [C]).
-        #[fmi(parameter, "girder.I_lat", "m4", desc = "Girder second moment for lateral bending")]
+        #[fmi(parameter, "girder.I_lat", "m4", desc = "Girder second moment for lateral bending", min = 1e-4, max = 1e4)]
         pub girder_i_lat: f64 = 26.1,
         /// Girder torsion constant, m⁴ (4.2, Bredt + open parts, docs/references.md [C]).
-        #[fmi(parameter, "girder.J", "m4", desc = "Girder torsion constant")]
+        #[fmi(parameter, "girder.J", "m4", desc = "Girder torsion constant", min = 1e-4, max = 1e4)]
         pub girder_j: f64 = 4.2,
         /// Girder mass per length including ballastless track and secondary dead load, kg/m:
         /// 12 300 (self weight) + 60 kN/m / g ≈ 18 400 (docs/references.md [C]/[E]).
-        #[fmi(parameter, "girder.mass_per_length", "kg/m", desc = "Girder mass per length incl. track and secondary dead load")]
+        #[fmi(parameter, "girder.mass_per_length", "kg/m", desc = "Girder mass per length incl. track and secondary dead load", min = 10.0, max = 1e6)]
         pub girder_mass: f64 = 18_400.0,
         /// Girder mass moment of inertia about its axis per length, kg·m²/m: m(B² + H²)/12 ≈
         /// 1.4×10⁵ (docs/references.md [E]).
-        #[fmi(parameter, "girder.polar_mass", "kg.m2/m", desc = "Girder mass moment of inertia about its axis per length")]
+        #[fmi(parameter, "girder.polar_mass", "kg.m2/m", desc = "Girder mass moment of inertia about its axis per length", min = 1.0, max = 1e8)]
         pub girder_polar_mass: f64 = 1.4e5,
         /// Height of the girder centroid above its soffit (the bearing level), m: 1.144
         /// (docs/references.md [C]).
-        #[fmi(parameter, "girder.centroid_height", "m", desc = "Girder centroid above the soffit (bearing level)")]
+        #[fmi(parameter, "girder.centroid_height", "m", desc = "Girder centroid above the soffit (bearing level)", min = 0.0, max = 20.0)]
         pub girder_centroid_height: f64 = 1.144,
         /// Target girder element length, m (1.5 m: 20 elements per 30 m span; see docs/bridge.md).
-        #[fmi(parameter, "girder.element_length", "m", desc = "Target girder element length")]
+        #[fmi(parameter, "girder.element_length", "m", desc = "Target girder element length", min = 0.1, max = 100.0)]
         pub girder_element_length: f64 = 1.5,
         /// y of the track centreline relative to the girder's centroidal axis, m: −2.1 (windward
         /// track of a double-line deck with 4.2 m line spacing, docs/references.md [E]; the mean wind
         /// blows towards +y, so the windward side is −y).
-        #[fmi(parameter, "track.offset_y", "m", desc = "y of the track centreline from the girder axis (windward track < 0)")]
+        #[fmi(parameter, "track.offset_y", "m", desc = "y of the track centreline from the girder axis (windward track < 0)", min = -50.0, max = 50.0)]
         pub track_offset_y: f64 = -2.1,
         /// Height above the girder centroid of the point where fastener forces act and deck
         /// motion is reported (the deck top), m: 0.656 (docs/references.md [C]).
-        #[fmi(parameter, "track.offset_z", "m", desc = "Height of the fastener/deck port point above the girder centroid")]
+        #[fmi(parameter, "track.offset_z", "m", desc = "Height of the fastener/deck port point above the girder centroid", min = -20.0, max = 20.0)]
         pub track_offset_z: f64 = 0.656,
         /// Modal damping ratio of every mode, –: 0.02 (docs/references.md: 2 % for concrete metro
         /// viaducts in VBI practice; EN 1991-2 Table 6.6 lower limit 1 %).
-        #[fmi(parameter, "damping_ratio", "1", desc = "Modal damping ratio of every mode")]
+        #[fmi(parameter, "damping_ratio", "1", desc = "Modal damping ratio of every mode", min = 0.0, max < 1.0)]
         pub damping_ratio: f64 = 0.02,
         /// Modes with natural frequency up to this are kept, Hz (docs/bridge.md: 30–50 Hz).
-        #[fmi(parameter, "cutoff_frequency", "Hz", desc = "Modes up to this frequency are kept")]
+        #[fmi(parameter, "cutoff_frequency", "Hz", desc = "Modes up to this frequency are kept", min = 0.1, max = 1000.0)]
         pub cutoff_frequency: f64 = 50.0,
         /// Newmark sub-steps per period of each mode inside a macro step, – (40: period
         /// elongation (ωΔt)²/12 ≈ 0.2 %; Newmark 1959 / Hughes 2000 §9.3).
-        #[fmi(parameter, "steps_per_period", "1", desc = "Newmark sub-steps per period of each mode")]
+        #[fmi(parameter, "steps_per_period", "1", desc = "Newmark sub-steps per period of each mode", min = 1.0, max = 1e4)]
         pub steps_per_period: f64 = 40.0,
         /// Factor on the piers' bending stiffnesses E·I (both directions), –: 1, the stated
         /// 3.8 m × 2.0 m solid section. A sensitivity parameter: the paper reports 0.783 Hz for the
         /// high-pier lateral mode, which this model gives only with 3.05 times the section's stiffness
         /// (docs/bridge.md); results with another factor are labelled calibrated, never default.
-        #[fmi(parameter, "pier.EI_factor", "1", desc = "Factor on the piers' bending stiffness E*I (1: the stated section; a sensitivity parameter)")]
+        #[fmi(parameter, "pier.EI_factor", "1", desc = "Factor on the piers' bending stiffness E*I (1: the stated section; a sensitivity parameter)", min = 0.01, max = 100.0)]
         pub pier_ei_factor: f64 = 1.0,
         /// Fix the pier caps (rigid supports): a verification option for closed-form beam checks.
         #[fmi(parameter, "rigid_piers", "", desc = "Verification option: fix the pier caps (girders on rigid supports)")]
@@ -436,7 +436,10 @@ impl Frame {
         let asm = self.structure.assemble();
         let (omega, phi) = fe::modes(&asm.k, &asm.m, self.params.cutoff_frequency)?;
         if omega.is_empty() {
-            return Err("no mode below the cut-off frequency".into());
+            return Err(format!(
+                "no mode below cutoff_frequency = {} Hz",
+                self.params.cutoff_frequency
+            ));
         }
         let nm = omega.len();
         let project = |raw: &[(usize, f64)]| -> Vec<f64> {

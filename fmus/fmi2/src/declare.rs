@@ -271,6 +271,7 @@ impl VariableTable {
             description: desc.to_string(),
             depends_on,
             initial_depends_on: None,
+            range: crate::Range::default(),
         }))
     }
 }
@@ -352,6 +353,14 @@ pub fn join_doc(lines: &[String]) -> String {
     out
 }
 
+/// A bound of a declared range: Real and Integer limits alike (an `i32` is exact in an `f64`).
+pub fn bound(value: impl Into<f64>, exclusive: bool) -> crate::Bound {
+    crate::Bound {
+        value: value.into(),
+        exclusive,
+    }
+}
+
 /// Declares a model's variables once, as fields of a struct of handles (and optionally of a
 /// struct of values): see `docs/fmi2.md` for the grammar and `fmus/oscillator` for an example.
 ///
@@ -381,7 +390,11 @@ pub fn join_doc(lines: &[String]) -> String {
 /// - `desc = "…"`: the description, when the doc comment is for Rust readers only;
 ///   `text = expr`: a description computed at declaration;
 /// - `depends = [a, b]` (outputs): the inputs it depends on directly; `initial = [a, b]`:
-///   what its initial value depends on (any earlier field, family, record or handles struct).
+///   what its initial value depends on (any earlier field, family, record or handles struct);
+/// - parameters (Real, Integer): `min = a` or `min > a` (exclusive), `max = b` or `max < b`,
+///   written into the XML as `min`/`max` and checked by the layer at
+///   `fmi2ExitInitializationMode` (and at each set of a tunable one while stepping); a Real
+///   must also be finite unless `nonfinite = true`. Options come in this order.
 ///
 /// A field `#[fmi(group)] field: Type = expr` is declared by the expression (a record, a
 /// family of records, another handles struct); the table is the first name in the header.
@@ -531,7 +544,9 @@ macro_rules! __one {
     (
         $t:ident, $kind:ident, $name:literal, $unit:literal, [$($doc:literal),*], [$($start:expr)?]
         $(, desc = $desc:literal)? $(, text = $text:expr)?
-        $(, depends = [$($dep:expr),* $(,)?])? $(, initial = [$($idep:expr),* $(,)?])? $(,)?
+        $(, depends = [$($dep:expr),* $(,)?])? $(, initial = [$($idep:expr),* $(,)?])?
+        $(, min = $min:expr)? $(, min > $gt:expr)? $(, max = $max:expr)? $(, max < $lt:expr)?
+        $(, nonfinite = $nonfinite:expr)? $(,)?
     ) => {{
         let desc: String = $crate::__desc!([$($doc),*] $(, desc = $desc)? $(, text = $text)?);
         #[allow(unused_mut)]
@@ -543,6 +558,14 @@ macro_rules! __one {
             $unit,
             &desc,
         );
+        #[allow(unused_mut)]
+        let mut range = $crate::Range::default();
+        $( range.min = Some($crate::declare::bound($min, false)); )?
+        $( range.min = Some($crate::declare::bound($gt, true)); )?
+        $( range.max = Some($crate::declare::bound($max, false)); )?
+        $( range.max = Some($crate::declare::bound($lt, true)); )?
+        $( range.nonfinite = $nonfinite; )?
+        $t.set_range(var.vr(), range);
         $(
             let mut initial: Vec<$crate::Vr> = Vec::new();
             $( $crate::Deps::push_to(&$idep, &mut initial); )*

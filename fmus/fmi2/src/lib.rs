@@ -26,7 +26,8 @@ pub mod xml;
 pub use declare::{Deps, Indices, Kind, Ref, Scalar, Shape, Var, vrs_of};
 pub use model::{Context, Level, Model, ModelInfo, Values, resource_path};
 pub use variables::{
-    Causality, Initial, Phase, Value, VarType, Variability, Variable, VariableTable, Vr,
+    Bound, Causality, Initial, Phase, Range, Value, VarType, Variability, Variable, VariableTable,
+    Vr,
 };
 
 /// Implements `Clone` for a struct field by field, with a `clone_from` that clones every field

@@ -195,6 +195,17 @@ struct Access {
     /// Settable in the phases Instantiated, Initialization, Stepping.
     settable: [bool; 3],
     input: bool,
+    /// A Real or Integer parameter: its values are checked against its range.
+    ranged: bool,
+}
+
+/// A Real or Integer value as the `f64` a [`crate::Range`] compares.
+fn as_number(v: &Value) -> Option<f64> {
+    match v {
+        Value::Real(x) => Some(*x),
+        Value::Integer(i) => Some(f64::from(*i)),
+        _ => None,
+    }
 }
 
 fn access_table(table: &VariableTable) -> Vec<Option<Access>> {
@@ -211,6 +222,7 @@ fn access_table(table: &VariableTable) -> Vec<Option<Access>> {
             settable: [Phase::Instantiated, Phase::Initialization, Phase::Stepping]
                 .map(|p| v.settable_in(p)),
             input: v.causality == Causality::Input,
+            ranged: v.range_checked(),
         });
     }
     out
@@ -398,10 +410,39 @@ impl<M: Model> Machine<M> {
         Ok(())
     }
 
-    /// `fmi2ExitInitializationMode`: [`Model::exit_initialization`]; a failure puts the
-    /// instance in the error state.
+    /// Every Real and Integer parameter against its declared range, all refusals in one
+    /// message. Run before the model sees the values, so that it never computes with a value
+    /// its declaration refuses, and a refusal costs nothing (the wind builds its field after).
+    pub fn check_ranges(&self) -> Outcome {
+        let refused: Vec<String> = self
+            .table
+            .variables()
+            .iter()
+            .filter(|v| v.range_checked())
+            .filter_map(|v| {
+                let x = match v.var_type {
+                    VarType::Integer => f64::from(self.core.values.int(v.vr)),
+                    _ => self.core.values.real(v.vr),
+                };
+                v.out_of_range(x)
+            })
+            .collect();
+        if refused.is_empty() {
+            Ok(())
+        } else {
+            Err(Refusal::new(refused.join("; ")))
+        }
+    }
+
+    /// `fmi2ExitInitializationMode`: the parameters against their ranges
+    /// ([`Machine::check_ranges`]), then [`Model::exit_initialization`]; a failure of either
+    /// puts the instance in the error state.
     pub fn exit_initialization(&mut self, sink: Sink) -> Outcome {
         self.allowed(&[S::Initialization])?;
+        if let Err(e) = self.check_ranges() {
+            self.core.state = S::Error;
+            return Err(e);
+        }
         match self.run(sink, |m, v, ctx| m.exit_initialization(v, ctx))? {
             Ok(()) => {
                 self.core.state = S::StepComplete;
@@ -480,6 +521,8 @@ impl<M: Model> Machine<M> {
         self.allowed(GETTABLE)?;
         self.check_refs(vr, ty)?;
         if self.core.state == S::Initialization && self.core.dirty {
+            // The outputs are computed from the parameters: not from refused ones.
+            self.check_ranges()?;
             if let Err(e) = self.run(sink, |m, v, ctx| m.calculate_initial(v, ctx))? {
                 return Err(Refusal::new(e));
             }
@@ -505,7 +548,20 @@ impl<M: Model> Machine<M> {
         self.check_refs(vr, ty)?;
         let pi = phase_index(phase);
         let settable = |r: &Vr| self.access[*r as usize].is_some_and(|a| a.settable[pi]);
-        if vr.iter().all(settable) && (0..vr.len()).all(|i| value(i).is_some()) {
+        // While stepping, a set parameter (a tunable one) takes effect at once: its range is
+        // checked here, as at fmi2ExitInitializationMode for the others.
+        let in_range = |(i, r): (usize, &Vr)| {
+            phase != Phase::Stepping
+                || !self.access[*r as usize].is_some_and(|a| a.ranged)
+                || value(i)
+                    .as_ref()
+                    .and_then(as_number)
+                    .is_none_or(|x| self.table.get(*r).is_some_and(|v| v.range.contains(x)))
+        };
+        if vr.iter().all(settable)
+            && (0..vr.len()).all(|i| value(i).is_some())
+            && vr.iter().enumerate().all(in_range)
+        {
             for (i, &r) in vr.iter().enumerate() {
                 if let Some(v) = value(i) {
                     self.core.values.set_any(r, ty, v);
@@ -525,7 +581,15 @@ impl<M: Model> Machine<M> {
                 )));
             }
             match value(i) {
-                Some(v) => new.push((r, v)),
+                Some(v) => {
+                    if phase == Phase::Stepping
+                        && var.range_checked()
+                        && let Some(why) = as_number(&v).and_then(|x| var.out_of_range(x))
+                    {
+                        return Err(Refusal::new(why));
+                    }
+                    new.push((r, v))
+                }
                 None => return Err(Refusal::new(format!("invalid value for {}", var.name))),
             }
         }

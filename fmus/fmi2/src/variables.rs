@@ -115,9 +115,124 @@ pub struct Variable {
     /// Initial unknowns only: the inputs and exact/approx parameters the initial value depends on.
     /// `None` means "depends on all of them", which is always correct, only less precise.
     pub initial_depends_on: Option<Vec<Vr>>,
+    /// Parameters (Real, Integer): the values the model accepts, written as `min`/`max` and
+    /// checked by the layer before the model sees them ([`Range::check`]). Left out of the
+    /// serialized table when unbounded, so a table without ranges keeps its GUID.
+    #[serde(default, skip_serializing_if = "Range::is_default")]
+    pub range: Range,
+}
+
+/// One end of a [`Range`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Bound {
+    /// The limit.
+    pub value: f64,
+    /// The limit itself is refused (`> 0` for a length): FMI's `min`/`max` are inclusive, so
+    /// the XML gives the nearest double inside instead ([`Range::xml_min`]).
+    pub exclusive: bool,
+}
+
+/// The values a parameter accepts: optional lower and upper bounds and, for a Real, whether
+/// ±∞ and NaN are accepted (never by default: no physical parameter is meant to be one, and a
+/// NaN passes every comparison-based check the model might make).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Range {
+    /// Lower bound.
+    pub min: Option<Bound>,
+    /// Upper bound.
+    pub max: Option<Bound>,
+    /// A Real may also be non-finite (then only the bounds are checked, and NaN passes them).
+    pub nonfinite: bool,
+}
+
+impl Range {
+    /// No bound, finite values only.
+    pub fn is_default(&self) -> bool {
+        *self == Range::default()
+    }
+
+    /// Whether `x` is accepted. Written so that NaN fails every bound (it compares false).
+    pub fn contains(&self, x: f64) -> bool {
+        if x.is_nan() && self.nonfinite {
+            return true;
+        }
+        let above_min = self
+            .min
+            .is_none_or(|b| x > b.value || (!b.exclusive && x == b.value));
+        let below_max = self
+            .max
+            .is_none_or(|b| x < b.value || (!b.exclusive && x == b.value));
+        above_min && below_max && (x.is_finite() || self.nonfinite)
+    }
+
+    /// The `min` attribute: the smallest accepted double.
+    pub fn xml_min(&self) -> Option<f64> {
+        self.min.map(|b| {
+            if b.exclusive {
+                b.value.next_up()
+            } else {
+                b.value
+            }
+        })
+    }
+
+    /// The `max` attribute: the largest accepted double.
+    pub fn xml_max(&self) -> Option<f64> {
+        self.max.map(|b| {
+            if b.exclusive {
+                b.value.next_down()
+            } else {
+                b.value
+            }
+        })
+    }
+}
+
+/// Interval notation, `inf` for a missing bound: `(0, inf)`, `[0, 1]`, `finite` for none.
+impl std::fmt::Display for Range {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.min.is_none() && self.max.is_none() {
+            return f.write_str(if self.nonfinite {
+                "any value"
+            } else {
+                "finite values"
+            });
+        }
+        match self.min {
+            Some(b) => write!(f, "{}{}", if b.exclusive { '(' } else { '[' }, b.value)?,
+            None => f.write_str("(-inf")?,
+        }
+        match self.max {
+            Some(b) => write!(f, ", {}{}", b.value, if b.exclusive { ')' } else { ']' }),
+            None => f.write_str(", inf)"),
+        }
+    }
 }
 
 impl Variable {
+    /// Whether the layer checks this variable's values against [`Variable::range`]: Real and
+    /// Integer parameters (Boolean and String ones have no range).
+    pub fn range_checked(&self) -> bool {
+        self.causality == Causality::Parameter
+            && matches!(self.var_type, VarType::Real | VarType::Integer)
+    }
+
+    /// `None` when `x` is in the range; otherwise the refusal, naming the parameter, the
+    /// value and the range, e.g. `pier[1].height = -50 is outside its range (0, inf) m`.
+    pub fn out_of_range(&self, x: f64) -> Option<String> {
+        if self.range.contains(x) {
+            return None;
+        }
+        let unit = match self.unit.as_deref() {
+            Some(u) if u != "1" => format!(" {u}"),
+            _ => String::new(),
+        };
+        Some(format!(
+            "parameter {} = {x} is outside its range {}{unit}",
+            self.name, self.range
+        ))
+    }
+
     /// Whether the host may set this variable in the given phase (FMI 2.0 §4.2.4, footnotes
     /// 1, 3 and 6 of the Co-Simulation state table).
     pub fn settable_in(&self, phase: Phase) -> bool {
@@ -224,6 +339,7 @@ impl VariableTable {
             description: description.to_string(),
             depends_on: None,
             initial_depends_on: None,
+            range: Range::default(),
         }
     }
 
@@ -326,6 +442,11 @@ impl VariableTable {
         self.vars[vr as usize].initial_depends_on = Some(deps.to_vec());
     }
 
+    /// Gives a parameter its range (see [`Range`]).
+    pub fn set_range(&mut self, vr: Vr, range: Range) {
+        self.vars[vr as usize].range = range;
+    }
+
     /// Checks the table against the rules of FMI 2.0 §2.2.7 that a model can get wrong:
     /// causality/variability/initial combinations and start-value presence.
     pub fn validate(&self) -> Result<(), String> {
@@ -375,6 +496,19 @@ impl VariableTable {
                 && s.var_type() != v.var_type
             {
                 return bad("start value of the wrong type");
+            }
+            if !v.range.is_default() && !v.range_checked() {
+                return bad("only Real and Integer parameters have a range");
+            }
+            let start = match v.start {
+                Some(Value::Real(x)) => Some(x),
+                Some(Value::Integer(x)) => Some(f64::from(x)),
+                _ => None,
+            };
+            if let Some(x) = start.filter(|_| v.range_checked())
+                && let Some(why) = v.out_of_range(x)
+            {
+                return bad(&format!("the start value is refused: {why}"));
             }
             if let Some(deps) = v.depends_on.iter().chain(&v.initial_depends_on).next() {
                 for d in deps {

@@ -209,6 +209,17 @@ pub fn model_description(info: &ModelInfo, table: &VariableTable) -> Result<Stri
         if let Some(u) = &v.unit {
             t.push_attribute(("unit", u.as_str()));
         }
+        let limit = |x: f64| match v.var_type {
+            // Integer bounds were declared as i32 and converted exactly.
+            VarType::Integer => format!("{}", x as i64),
+            _ => fmt_real(x),
+        };
+        if let Some(x) = v.range.xml_min() {
+            t.push_attribute(("min", limit(x).as_str()));
+        }
+        if let Some(x) = v.range.xml_max() {
+            t.push_attribute(("max", limit(x).as_str()));
+        }
         if let Some(s) = &v.start {
             let text = match s {
                 Value::Real(x) => fmt_real(*x),

@@ -568,6 +568,7 @@ fn invalid_tables_are_rejected() {
         description: String::new(),
         depends_on: None,
         initial_depends_on: None,
+        range: Default::default(),
     });
     assert!(t.validate().unwrap_err().contains("input has no initial"));
 }

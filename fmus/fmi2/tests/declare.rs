@@ -123,6 +123,7 @@ fn by_hand() -> VariableTable {
         description: "Calculated integer".into(),
         depends_on: None,
         initial_depends_on: None,
+        range: Default::default(),
     });
     for i in 1..=2 {
         t.constant(

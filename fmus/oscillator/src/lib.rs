@@ -25,13 +25,13 @@ fmi2::variables! {
     #[derive(Clone, Copy, PartialEq, Debug)]
     pub struct Params {
         /// Mass
-        #[fmi(parameter, "m", "kg")]
+        #[fmi(parameter, "m", "kg", min > 0.0)]
         pub m: f64 = 1.0,
         /// Stiffness of the spring to ground
-        #[fmi(parameter, "k", "N/m")]
+        #[fmi(parameter, "k", "N/m", min = 0.0, max = 1e12)]
         pub k: f64 = 1.0,
         /// Damping to ground
-        #[fmi(parameter, "c", "N.s/m")]
+        #[fmi(parameter, "c", "N.s/m", min = 0.0, max = 1e12)]
         pub c: f64 = 0.1,
         /// Initial position
         #[fmi(parameter, "x0", "m")]
@@ -40,10 +40,10 @@ fmi2::variables! {
         #[fmi(parameter, "v0", "m/s")]
         pub v0: f64 = 0.0,
         /// Stiffness of the coupling spring to the other body
-        #[fmi(parameter, "k_c", "N/m")]
+        #[fmi(parameter, "k_c", "N/m", min = 0.0, max = 1e12)]
         pub kc: f64 = 0.0,
         /// Damping of the coupling to the other body
-        #[fmi(parameter, "c_c", "N.s/m")]
+        #[fmi(parameter, "c_c", "N.s/m", min = 0.0, max = 1e12)]
         pub cc: f64 = 0.0,
     }
 }
@@ -142,7 +142,7 @@ impl Model for Oscillator {
         h: f64,
         _ctx: &mut Context,
     ) -> Result<(), String> {
-        let p = self.params(values)?;
+        let p = self.params(values);
         let prop = match &self.cache {
             Some(c) if c.h == h && c.p == p => c,
             _ => self.cache.insert(Propagator::new(&p, h)?),
@@ -160,21 +160,15 @@ impl Model for Oscillator {
 }
 
 impl Oscillator {
-    /// The parameters, checked.
-    fn params(&self, v: &Values) -> Result<Params, String> {
-        let p = self.vars.p.read(v);
-        if !(p.m.is_finite() && p.m > 0.0) {
-            return Err(format!("m = {} must be positive", p.m));
-        }
-        if [p.k, p.c, p.kc, p.cc].iter().any(|x| !x.is_finite()) {
-            return Err("k, c, k_c and c_c must be finite".into());
-        }
-        Ok(p)
+    /// The parameters: m > 0, k, c, k_c, c_c in [0, 1e12], x0 and v0 finite, by their declared
+    /// ranges (the layer refuses other values before initialization).
+    fn params(&self, v: &Values) -> Params {
+        self.vars.p.read(v)
     }
 
     /// Writes x, v, a and F_c with the inputs evaluated `tau` after the start of the step.
     fn write_outputs(&self, values: &mut Values, tau: f64) -> Result<(), String> {
-        let p = self.params(values)?;
+        let p = self.params(values);
         let io = &self.vars.io;
         let f = values.real_at(io.f, tau);
         let fc = p.kc * (self.x - values.real_at(io.x_other, tau))

@@ -15,6 +15,18 @@ use std::sync::Arc;
 /// The rails, in the order of the arrays below: L at y = +gauge/2, R at −gauge/2.
 const RAILS: [&str; 2] = ["L", "R"];
 
+/// Smallest sub-step of Zhai's method a host may ask for, s (10⁻⁷ s: 10⁴ sub-steps per 1 ms).
+pub const MIN_SUBSTEP: f64 = 1e-7;
+/// Damping ratio the exact propagation adds to the rail modes above the macro step's Nyquist
+/// frequency π/h (the vertical modes above 1 kHz at h = 0.5 ms: wavelengths under 1.4 m, beyond
+/// the Euler–Bernoulli rail's range). The communication points cannot resolve them; with only
+/// their pads' damping they rang on over the steps after a load change (9 % more rail-head
+/// velocity than under Zhai's method, which damps that band numerically), and in one
+/// Monte-Carlo case of 40 the coupled iteration diverged in that ringing (docs/track.md).
+/// 0.05 is about what Zhai's method adds there at its automatic sub-step (0.03–0.04 at
+/// 1.2–1.5 kHz).
+const UNRESOLVED_ZETA: f64 = 0.05;
+
 fmi2::variables! {
     /// Handles of the track's parameters and calculated parameters.
     pub struct ParamVars(t) {
@@ -25,37 +37,37 @@ fmi2::variables! {
         #[fmi(group)]
         pub fastener: FastenerVars = FastenerVars::declare(t),
         /// Lateral offset of each rail seat from the track centreline (half gauge, paper Eq. 9)
-        #[fmi(parameter, "rail_offset", "m")]
+        #[fmi(parameter, "rail_offset", "m", min > 0.0, max = 5.0)]
         pub rail_offset: f64 = 0.7175,
         /// Sine modes per direction; 0 = one per fastener (shortest half-wavelength = fastener spacing)
-        #[fmi(parameter, "modes", "")]
+        #[fmi(parameter, "modes", "", min = 0, max = 10_000)]
         pub modes: i32 = 0,
         /// Largest sub-step of Zhai's explicit method; 0 = automatic (0.9 x stability limit)
-        #[fmi(parameter, "substep", "s")]
+        #[fmi(parameter, "substep", "s", min = 0.0, max = 0.01)]
         pub substep: f64 = 0.0,
-        /// Propagate the rails' modal blocks exactly instead of by Zhai's method (about 6 times faster; no numerical dissipation of the highest rail modes, so the coupled iteration converges worse after a rough start: docs/track.md)
+        /// Propagate the rails' modal blocks exactly (default; about 6 times faster than Zhai's method, with damping ratio 0.05 added to the rail modes above the macro step's Nyquist frequency: docs/track.md); false: Zhai's explicit method
         #[fmi(parameter, "exact", "")]
-        pub exact: bool = false,
+        pub exact: bool = true,
         /// Start from static equilibrium under the initial wheel loads and deck position
         #[fmi(parameter, "static_init", "")]
         pub static_init: bool = true,
         /// Wheel speed assumed until two wheel positions are known (paper 4.2: 80 km/h)
-        #[fmi(parameter, "speed", "m/s")]
+        #[fmi(parameter, "speed", "m/s", min = 0.0, max = 150.0)]
         pub speed: f64 = 80.0 / 3.6,
         /// Seed of the irregularity sample (ChaCha20)
         #[fmi(parameter, "seed", "")]
         pub seed: i32 = 1,
         /// 0 none, 1 German low interference (paper 4.2), 2 German high interference
-        #[fmi(parameter, "irregularity.spectrum", "")]
+        #[fmi(parameter, "irregularity.spectrum", "", min = 0, max = 2)]
         pub spectrum: i32 = 1,
         /// Amplitude scale of the irregularity (0 switches it off)
-        #[fmi(parameter, "irregularity.scale", "1")]
+        #[fmi(parameter, "irregularity.scale", "1", min = 0.0, max = 100.0)]
         pub scale: f64 = 1.0,
         /// Shortest irregularity wavelength
-        #[fmi(parameter, "irregularity.lambda_min", "m")]
+        #[fmi(parameter, "irregularity.lambda_min", "m", min = 0.01, max = 1000.0)]
         pub lambda_min: f64 = 1.0,
         /// Longest irregularity wavelength
-        #[fmi(parameter, "irregularity.lambda_max", "m")]
+        #[fmi(parameter, "irregularity.lambda_max", "m", min > 0.0, max = 10_000.0)]
         pub lambda_max: f64 = 120.0,
         /// Measured irregularity CSV in resources/ (x, vertical, alignment, cross_level, gauge); overrides the spectrum
         #[fmi(parameter, "irregularity.file", "")]
@@ -314,8 +326,12 @@ impl TrackFmu {
             _ => Arc::new(Basis::new(cfg)?),
         };
         let sub = v.get(p.substep);
-        if !(sub >= 0.0 && sub.is_finite()) {
-            return Err(format!("substep = {sub} must be 0 (automatic) or positive"));
+        // 0 or >= MIN_SUBSTEP: a range cannot say "0 or at least", and a tinier sub-step would
+        // take ~h/sub sub-steps per step (the declared range gives [0, 0.01] s).
+        if !(sub == 0.0 || sub >= MIN_SUBSTEP) {
+            return Err(format!(
+                "substep = {sub} s must be 0 (automatic) or at least {MIN_SUBSTEP} s"
+            ));
         }
         if sub > basis.dt_critical {
             return Err(format!(
@@ -330,7 +346,7 @@ impl TrackFmu {
         self.exact = v.get(p.exact);
         if self.exact && sub > 0.0 {
             return Err(format!(
-                "substep = {sub} applies to Zhai's method; with exact = true leave it 0"
+                "substep = {sub} applies to Zhai's method: set exact = false to use it (the default exact = true has no sub-step; leave substep 0)"
             ));
         }
         self.speed = v.get(p.speed);
@@ -420,6 +436,7 @@ impl TrackFmu {
             irregularity: irr,
         });
         let mut track = Track::new(basis.clone());
+        track.unresolved_zeta = UNRESOLVED_ZETA;
         read_loads(&self.ports, v, 0.0, None, &mut self.loads);
         if v.get(p.static_init) {
             let it = track.solve_static(&self.loads)?;
@@ -528,10 +545,6 @@ impl TrackFmu {
             let ports = &self.ports;
             let vals: &Values = v;
             let mut at = |tau: f64, l: &mut Loads| read_loads(ports, vals, tau, Some(&rates), l);
-            // Zhai's explicit method is the default although the exact propagation is faster:
-            // its numerical dissipation of the highest rail modes (kHz, far above what a 0.5 ms
-            // macro step resolves) keeps the coupled iteration convergent after a rough start,
-            // where the exact propagation let one case in 40 diverge (docs/track.md).
             if self.exact {
                 track.advance_exact(h, &mut at, &mut loads, &mut deck)
             } else {

@@ -150,11 +150,20 @@ impl Irregularity {
     ) -> Result<Self, String> {
         if !(lambda_min > 0.0 && lambda_max > lambda_min) {
             return Err(format!(
-                "irregularity wavelength window [{lambda_min}, {lambda_max}] m is empty"
+                "irregularity.lambda_min = {lambda_min} m must be > 0 and below \
+                 irregularity.lambda_max = {lambda_max} m"
             ));
         }
         let dx = lambda_min / 20.0;
         let span = (x_to - x_from).max(4.0 * lambda_max);
+        // The sample's FFT grid, before it is allocated: 2^26 points (0.5 GB) at most.
+        if span / dx > (1u64 << 26) as f64 {
+            return Err(format!(
+                "irregularity.lambda_min = {lambda_min} m and irregularity.lambda_max = \
+                 {lambda_max} m need {:.3e} grid points over {span} m, more than 2^26",
+                span / dx
+            ));
+        }
         let m = ((span / dx).ceil() as usize + 1).next_power_of_two();
         let period = m as f64 * dx;
         let d_om = 2.0 * PI / period;

@@ -22,6 +22,7 @@
 
 use crate::rails::Basis;
 use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
 
 /// The propagator of one block over Δ.
 #[derive(Clone, Debug)]
@@ -57,10 +58,23 @@ struct Two {
 pub(crate) struct Propagator {
     /// Interval Δ, s.
     pub dt: f64,
+    /// The damping added above a cutoff ([`Unresolved`]) these propagators were made with.
+    pub unresolved: Unresolved,
     one: Vec<One>,
     two: Vec<Two>,
     /// Blocks of other sizes (several modes aliasing onto one bin).
     general: Vec<BlockPropagator>,
+}
+
+/// Damping added to the modes a macro step does not resolve (their diagonal frequency
+/// √K_ii above π/h, the Nyquist frequency of the communication points): 2ζω_i on the
+/// diagonal of the block's damping. `zeta = 0` is the plain exact propagation.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+pub struct Unresolved {
+    /// Added damping ratio.
+    pub zeta: f64,
+    /// Cutoff, rad/s.
+    pub omega: f64,
 }
 
 /// One block's modal stiffness and damping (p × p, row-major) and its indices.
@@ -202,15 +216,24 @@ fn propagate_block(k: &[f64], c: &[f64], p: usize, dt: f64) -> (Vec<f64>, [Vec<f
 
 impl Propagator {
     /// The propagators of every block of `basis` over `dt`.
-    pub fn new(basis: &Basis, dt: f64) -> Self {
+    pub fn new(basis: &Basis, dt: f64, unresolved: Unresolved) -> Self {
         let mut p = Propagator {
             dt,
+            unresolved,
             one: Vec::new(),
             two: Vec::new(),
             general: Vec::new(),
         };
-        for bl in blocks(basis) {
+        for mut bl in blocks(basis) {
             let n = bl.idx.len();
+            if unresolved.zeta > 0.0 {
+                for i in 0..n {
+                    let w = bl.k[i * n + i].sqrt();
+                    if w > unresolved.omega {
+                        bl.c[i * n + i] += 2.0 * unresolved.zeta * w;
+                    }
+                }
+            }
             let (e, g) = propagate_block(&bl.k, &bl.c, n, dt);
             match n {
                 1 => p.one.push(One {

@@ -25,6 +25,7 @@
 
 use crate::dst::{Dst, DstScratch, alias};
 use crate::propagator::Propagator;
+pub use crate::propagator::Unresolved;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::sync::Arc;
@@ -38,38 +39,38 @@ fmi2::variables! {
     pub struct RailProps {
         /// Young's modulus, Pa. 2.059e11 (Zhai et al. 2004; Hindawi Adv. Civ. Eng. 2021, 8847633,
         /// Table 2).
-        #[fmi(parameter, "rail.E", "Pa", desc = "Rail Young's modulus (CHN60: Adv. Civ. Eng. 2021, 8847633, Tab. 2)")]
+        #[fmi(parameter, "rail.E", "Pa", desc = "Rail Young's modulus (CHN60: Adv. Civ. Eng. 2021, 8847633, Tab. 2)", min = 1e9, max = 1e13)]
         pub e: f64 = 2.059e11,
         /// Second moment of area for vertical bending (about the horizontal axis), m⁴. 3.217e-5
         /// (Adv. Civ. Eng. 2021, 8847633, Table 2).
-        #[fmi(parameter, "rail.Iy", "m4", desc = "Rail second moment for vertical bending (CHN60)")]
+        #[fmi(parameter, "rail.Iy", "m4", desc = "Rail second moment for vertical bending (CHN60)", min = 1e-7, max = 1.0)]
         pub i_vert: f64 = 3.217e-5,
         /// Second moment of area for lateral bending, m⁴. 5.24e-6 (same table).
-        #[fmi(parameter, "rail.Iz", "m4", desc = "Rail second moment for lateral bending (CHN60)")]
+        #[fmi(parameter, "rail.Iz", "m4", desc = "Rail second moment for lateral bending (CHN60)", min = 1e-7, max = 1.0)]
         pub i_lat: f64 = 5.24e-6,
         /// Mass per metre, kg/m. 60.64 (same table; GB/T 2585 CHN60).
-        #[fmi(parameter, "rail.m", "kg/m", desc = "Rail mass per metre (CHN60)")]
+        #[fmi(parameter, "rail.m", "kg/m", desc = "Rail mass per metre (CHN60)", min = 1.0, max = 1000.0)]
         pub mass: f64 = 60.64,
         /// Torsional stiffness G·K, N·m²/rad. 1.9587e5 (Hindawi Shock Vib. 2019, 2015465, Table 2).
-        #[fmi(parameter, "rail.GK", "N.m2/rad", desc = "Rail torsional stiffness GK (Shock Vib. 2019, 2015465, Tab. 2)")]
+        #[fmi(parameter, "rail.GK", "N.m2/rad", desc = "Rail torsional stiffness GK (Shock Vib. 2019, 2015465, Tab. 2)", min = 1.0, max = 1e9)]
         pub gk: f64 = 1.9587e5,
         /// Torsional mass moment ρ·I₀, kg·m²/m. 7850 kg/m³ × 3.741e-5 m⁴ = 0.2937 (ρ: Shock Vib.
         /// 2021, 5562152, Table 3; I₀: Adv. Civ. Eng. 2021, 8847633, Table 2).
-        #[fmi(parameter, "rail.rhoI0", "kg.m2/m", desc = "Rail torsional mass moment per metre, rho*I0")]
+        #[fmi(parameter, "rail.rhoI0", "kg.m2/m", desc = "Rail torsional mass moment per metre, rho*I0", min = 1e-3, max = 100.0)]
         pub rho_i0: f64 = 7850.0 * 3.741e-5,
         /// Modal damping ratio of the bare rail. 0.005 = loss factor 0.01 / 2 (Shock Vib. 2021,
         /// 5562152).
-        #[fmi(parameter, "rail.zeta", "1", desc = "Modal damping ratio of the bare rail (loss factor 0.01 / 2)")]
+        #[fmi(parameter, "rail.zeta", "1", desc = "Modal damping ratio of the bare rail (loss factor 0.01 / 2)", min = 0.0, max < 1.0)]
         pub zeta: f64 = 0.005,
         /// Height of the torsion centre above the rail foot, m. 0.082 (Zhai's CHN60 model,
         /// docs/references.md).
-        #[fmi(parameter, "rail.a", "m", desc = "Height of the rail torsion centre above the rail foot")]
+        #[fmi(parameter, "rail.a", "m", desc = "Height of the rail torsion centre above the rail foot", min > 0.0, max = 1.0)]
         pub a: f64 = 0.082,
         /// Half width of the rail foot (lever of the two pad halves), m. 0.075 (same).
-        #[fmi(parameter, "rail.b", "m", desc = "Half width of the rail foot (lever of the pad halves)")]
+        #[fmi(parameter, "rail.b", "m", desc = "Half width of the rail foot (lever of the pad halves)", min > 0.0, max = 1.0)]
         pub b: f64 = 0.075,
         /// Height of the rail-head contact above the torsion centre, m. 0.09453 (same).
-        #[fmi(parameter, "rail.h", "m", desc = "Height of the wheel-rail contact above the torsion centre")]
+        #[fmi(parameter, "rail.h", "m", desc = "Height of the wheel-rail contact above the torsion centre", min > 0.0, max = 1.0)]
         pub h: f64 = 0.09453,
     }
 }
@@ -90,16 +91,16 @@ fmi2::variables! {
     #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
     pub struct FastenerProps {
         /// Vertical stiffness, N/m.
-        #[fmi(parameter, "fastener.kv", "N/m", desc = "Fastener vertical stiffness per rail seat (Zhai 2020)")]
+        #[fmi(parameter, "fastener.kv", "N/m", desc = "Fastener vertical stiffness per rail seat (Zhai 2020)", min > 0.0, max = 1e11)]
         pub kv: f64 = 60e6,
         /// Vertical damping, N·s/m.
-        #[fmi(parameter, "fastener.cv", "N.s/m", desc = "Fastener vertical damping per rail seat (Zhai 2020)")]
+        #[fmi(parameter, "fastener.cv", "N.s/m", desc = "Fastener vertical damping per rail seat (Zhai 2020)", min = 0.0, max = 1e9)]
         pub cv: f64 = 50e3,
         /// Lateral stiffness, N/m.
-        #[fmi(parameter, "fastener.kh", "N/m", desc = "Fastener lateral stiffness per rail seat (Zhai 2020)")]
+        #[fmi(parameter, "fastener.kh", "N/m", desc = "Fastener lateral stiffness per rail seat (Zhai 2020)", min > 0.0, max = 1e11)]
         pub kh: f64 = 30e6,
         /// Lateral damping, N·s/m.
-        #[fmi(parameter, "fastener.ch", "N.s/m", desc = "Fastener lateral damping per rail seat (Zhai 2020)")]
+        #[fmi(parameter, "fastener.ch", "N.s/m", desc = "Fastener lateral damping per rail seat (Zhai 2020)", min = 0.0, max = 1e9)]
         pub ch: f64 = 50e3,
     }
 }
@@ -779,6 +780,10 @@ pub struct Track {
     /// The exact propagator of the last interval length used.
     #[serde(skip)]
     propagator: Option<Arc<Propagator>>,
+    /// Damping ratio [`Track::advance_exact`] adds to the modes above the Nyquist frequency
+    /// π/h of its macro step h (0, the default here: the plain exact propagation).
+    #[serde(default)]
+    pub unresolved_zeta: f64,
 }
 
 fmi2::clone_by_fields!(Track {
@@ -789,7 +794,8 @@ fmi2::clone_by_fields!(Track {
     a_prev,
     last_dt,
     work,
-    propagator
+    propagator,
+    unresolved_zeta
 });
 
 impl Track {
@@ -805,6 +811,7 @@ impl Track {
             last_dt: 0.0,
             work: Work::default(),
             propagator: None,
+            unresolved_zeta: 0.0,
         }
     }
 
@@ -1081,10 +1088,16 @@ impl Track {
             .ceil()
             .max(1.0) as usize;
         let dt = h / n as f64;
+        // The cutoff is the macro step's, not the interval's: what the coupling resolves is set
+        // by its communication points.
+        let unresolved = Unresolved {
+            zeta: self.unresolved_zeta,
+            omega: PI / h,
+        };
         let prop = match &self.propagator {
-            Some(p) if p.dt == dt => p.clone(),
+            Some(p) if p.dt == dt && p.unresolved == unresolved => p.clone(),
             _ => {
-                let p = Arc::new(Propagator::new(&b, dt));
+                let p = Arc::new(Propagator::new(&b, dt, unresolved));
                 self.propagator = Some(p.clone());
                 p
             }

@@ -234,3 +234,50 @@ fn one_mode_vibrates_at_its_exact_frequency_and_decay() {
             .all(|(i, x)| i == k - 1 || x.abs() < 1e-20 * (nm as f64))
     );
 }
+
+/// Free vibration of vertical mode `k` alone (one mode per fastener) over `n` steps of 1 ms
+/// with `unresolved_zeta` set: (q, closed form with damping `extra`·2ω added to the mode).
+fn free_mode(k: usize, n: usize, unresolved_zeta: f64, extra: f64) -> (f64, f64) {
+    let cfg = short(0);
+    let mut t = Track::new(Arc::new(Basis::new(cfg).unwrap()));
+    t.unresolved_zeta = unresolved_zeta;
+    let w0 = t.basis.omega2(0)[k - 1];
+    let (m, s) = (cfg.rail.mass, cfg.spacing);
+    let w2 = w0 + cfg.fastener.kv / (m * s);
+    let c = 2.0 * cfg.rail.zeta * w0.sqrt() + cfg.fastener.cv / (m * s) + 2.0 * extra * w2.sqrt();
+    let q0 = 1e-4;
+    t.q[k - 1] = q0;
+    let mut l = Loads {
+        deck: DeckMotion::zero(cfg.n_bridge),
+        wheels: vec![],
+    };
+    let mut deck = DeckForces::default();
+    let h = 1e-3;
+    for _ in 0..n {
+        t.advance_exact(h, &mut |_, _| {}, &mut l, &mut deck)
+            .unwrap();
+    }
+    let tt = h * n as f64;
+    let zeta_w = 0.5 * c;
+    let wd = (w2 - zeta_w * zeta_w).sqrt();
+    let exact = (-zeta_w * tt).exp() * q0 * ((wd * tt).cos() + zeta_w / wd * (wd * tt).sin());
+    (t.q[k - 1], exact)
+}
+
+#[test]
+fn unresolved_damping_acts_only_above_the_macro_steps_nyquist_frequency() {
+    // At h = 1 ms the cutoff is π/h = 3142 rad/s. Mode 7 (1287 rad/s on its pads) is below:
+    // unchanged. Mode 60 (6763 rad/s) is above: it decays with ζ = 0.05 more, exactly.
+    let (q, plain) = free_mode(7, 3, 0.05, 0.0);
+    eprintln!("mode 7: q = {q:.12e}, closed form without added damping {plain:.12e}");
+    assert!((q - plain).abs() < 1e-12 * 1e-4);
+    let (q, damped) = free_mode(60, 3, 0.05, 0.05);
+    let (q0, undamped) = free_mode(60, 3, 0.0, 0.0);
+    eprintln!(
+        "mode 60: q = {q:.6e}, closed form with ζ + 0.05 {damped:.6e}; plain exact {q0:.6e} (closed form {undamped:.6e})"
+    );
+    assert!((q - damped).abs() < 1e-12 * 1e-4);
+    assert!((q0 - undamped).abs() < 1e-12 * 1e-4);
+    // The added damping is visible: the two closed forms differ by far more than the tolerance.
+    assert!((damped - undamped).abs() > 1e-3 * 1e-4);
+}

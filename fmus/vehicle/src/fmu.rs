@@ -91,13 +91,13 @@ fmi2::variables! {
         #[fmi(parameter, "parameter_set", "")]
         pub set: String = DEFAULT_SET.into(),
         /// Constant running speed (default 80 km/h, paper §4.2)
-        #[fmi(parameter, "speed", "m/s")]
+        #[fmi(parameter, "speed", "m/s", min = 1.0, max = 150.0)]
         pub speed: f64 = DEFAULT_SPEED,
         /// Initial x of the car-body mass centre
-        #[fmi(parameter, "x0", "m")]
+        #[fmi(parameter, "x0", "m", min = -1e5, max = 1e5)]
         pub x0: f64 = 0.0,
         /// Upper bound of the internal Zhai sub-step (the model may choose a smaller one)
-        #[fmi(parameter, "max_substep", "s")]
+        #[fmi(parameter, "max_substep", "s", min = 1e-7, max = 1.0)]
         pub max_substep: f64 = 2e-4,
         /// The vehicle parameters, starting at the default set's values.
         #[fmi(group)]
@@ -167,6 +167,16 @@ fmi2::variables! {
         /// Equivalent conicity of the profile pair at 3 mm amplitude
         #[fmi(calculated, "calc.conicity", "1")]
         pub conicity: f64,
+        // Declared last so that the earlier variables keep their value references.
+        /// Lateral displacement of wheelset {k}'s centre from the track centreline, +y
+        #[fmi(output, "wheelset[{k}].y", "m", for k in 4)]
+        pub ws_y: Vec<f64>,
+        /// Roll of wheelset {k} about +x (positive lifts wheel L)
+        #[fmi(output, "wheelset[{k}].roll", "rad", for k in 4)]
+        pub ws_roll: Vec<f64>,
+        /// Yaw of wheelset {k} about +z (positive turns its front towards +y)
+        #[fmi(output, "wheelset[{k}].yaw", "rad", for k in 4)]
+        pub ws_yaw: Vec<f64>,
     }
 }
 
@@ -196,11 +206,8 @@ impl Vehicle {
     fn params(&self, values: &Values) -> Result<VehicleParams, String> {
         let chosen = VehicleParams::by_name(values.string(self.vr.set))?;
         let def = VehicleParams::by_name(DEFAULT_SET)?;
-        let p = self.vr.params.read_over(values, chosen, &def)?;
-        if p.m_c <= 0.0 || p.m_f <= 0.0 || p.m_w <= 0.0 || p.r0 <= 0.0 || p.hertz_g <= 0.0 {
-            return Err("masses, r0 and contact.G must be positive".into());
-        }
-        Ok(p)
+        // Each value is in its declared range (checked by the layer), and so is each set's.
+        Ok(self.vr.params.read_over(values, chosen, &def))
     }
 
     fn inputs(&self, values: &Values, tau: f64) -> Inputs {
@@ -226,16 +233,9 @@ impl Vehicle {
     /// current inputs.
     fn initialize(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), String> {
         let p = self.params(values)?;
+        // Both in their declared ranges: speed >= 1 m/s (the creep model's), max_substep > 0.
         let speed = values.get(self.vr.speed);
-        if !(speed.is_finite() && speed >= 1.0) {
-            return Err(format!(
-                "speed = {speed} m/s: the creep model needs at least 1 m/s"
-            ));
-        }
         let cap = values.get(self.vr.max_substep);
-        if !(cap.is_finite() && cap > 0.0) {
-            return Err("max_substep must be positive".into());
-        }
         let key = (p.clone(), speed);
         if self.built.as_ref() != Some(&key) || self.sim.is_none() {
             let table = crate::contact_table(&p);
@@ -277,6 +277,9 @@ impl Vehicle {
         for k in 0..4 {
             let w = ws(k);
             values.set(self.vr.ws_x[k], travel + car.g_nom[w][0] + sim.q[6 * w]);
+            values.set(self.vr.ws_y[k], sim.q[6 * w + 1]);
+            values.set(self.vr.ws_roll[k], sim.q[6 * w + 3]);
+            values.set(self.vr.ws_yaw[k], sim.q[6 * w + 5]);
         }
         for k in 0..4 {
             for s in 0..2 {

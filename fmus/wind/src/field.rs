@@ -59,6 +59,9 @@ pub struct FieldConfig {
     pub spectrum: Davenport,
 }
 
+/// Most samples per point of a field (duration/dt).
+pub const MAX_SAMPLES: usize = 50_000_000;
+
 /// Sizes that follow from a configuration.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Grid {
@@ -83,19 +86,39 @@ impl FieldConfig {
         }
         if !(self.f_cut > 0.0 && self.f_cut * self.dt < 0.5) {
             return Err(format!(
-                "f_cut = {} Hz must be in (0, 1/(2 dt) = {} Hz)",
+                "f_cut = {} Hz must be in (0, 1/(2 dt)) = (0, {} Hz) for dt = {} s",
                 self.f_cut,
-                0.5 / self.dt
+                0.5 / self.dt,
+                self.dt
             ));
         }
-        let n_t = (self.duration / self.dt).ceil() as usize + 2;
-        if n_t > 50_000_000 {
-            return Err(format!("{n_t} samples per point: duration/dt is too large"));
+        // Counted in f64 first: a huge duration/dt saturates the cast to usize and the + 2 then
+        // wrapped round to a tiny grid (a panic further on, found by the parameter audit).
+        let samples = (self.duration / self.dt).ceil();
+        if samples > MAX_SAMPLES as f64 {
+            return Err(format!(
+                "duration = {} s and dt = {} s give {samples} samples per point, more than \
+                 {MAX_SAMPLES}",
+                self.duration, self.dt
+            ));
         }
+        let n_t = samples as usize + 2;
         let m = smooth_size(n_t);
         let df = 1.0 / (m as f64 * self.dt);
         let bins = ((self.f_cut / df).round() as usize).clamp(1, m / 2);
         Ok(Grid { n_t, m, df, bins })
+    }
+}
+
+/// Most memory a field simulation may take, bytes: a few GB stay within an ordinary machine.
+pub const MAX_MEMORY: f64 = 4e9;
+
+impl Grid {
+    /// Bytes a simulation of `np` points needs: the Cholesky coefficients of every bin (the
+    /// n_p (n_p + 1)/2 lower triangle) and the stored samples.
+    pub fn memory(&self, np: usize) -> f64 {
+        let tri = np as f64 * (np as f64 + 1.0) / 2.0;
+        8.0 * (self.bins as f64 * tri + np as f64 * self.n_t as f64)
     }
 }
 
@@ -376,6 +399,17 @@ fn coefficients(points: &[Point], cfg: &FieldConfig, g: &Grid) -> Coefficients {
 pub fn simulate(points: &[Point], cfg: &FieldConfig) -> Result<Field, String> {
     let g = cfg.grid()?;
     let np = points.len();
+    let bytes = g.memory(np);
+    if bytes > MAX_MEMORY {
+        return Err(format!(
+            "the field of {np} points, {} samples and {} frequency bins would need {:.1} GB, \
+             more than {:.1} GB",
+            g.n_t,
+            g.bins,
+            bytes / 1e9,
+            MAX_MEMORY / 1e9
+        ));
+    }
     let mut u = vec![0.0; np * g.n_t];
     if np == 0 {
         return Ok(Field {

@@ -41,33 +41,33 @@ fmi2::variables! {
     #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
     pub struct WindParams {
         /// Mean speed at the standard height, m/s: the paper's base case (§4.2: 8 m/s).
-        #[fmi(parameter, "U_ref", "m/s", desc = "mean wind speed at z_ref (paper §4.2)")]
+        #[fmi(parameter, "U_ref", "m/s", desc = "mean wind speed at z_ref (paper §4.2)", min = 0.0, max = 100.0)]
         pub u_ref: f64 = 8.0,
         /// Standard height, m: 20 m, TB 10002.1-2005 as quoted by the paper (§3.1, Eq. 17).
-        #[fmi(parameter, "z_ref", "m", desc = "standard height of U_ref (Eq. 17)")]
+        #[fmi(parameter, "z_ref", "m", desc = "standard height of U_ref (Eq. 17)", min = 1.0, max = 1000.0)]
         pub z_ref: f64 = 20.0,
         /// Power-law exponent: 0.30, the paper (§3.1); GB 50009-2012 category D (docs/references.md).
-        #[fmi(parameter, "alpha", "1", desc = "power-law exponent above z_blend")]
+        #[fmi(parameter, "alpha", "1", desc = "power-law exponent above z_blend", min = 0.0, max < 1.0)]
         pub alpha: f64 = 0.30,
         /// Roughness length, m: 1.0, JTG/T 3360-01-2018 category D, the category whose α₀ = 0.30
         /// matches the paper's α (docs/references.md, from warmwaver/calla `calla/JTG/wind.py`).
-        #[fmi(parameter, "z0", "m", desc = "roughness length of the log law below z_blend")]
+        #[fmi(parameter, "z0", "m", desc = "roughness length of the log law below z_blend", min = 1e-5, max = 10.0)]
         pub z0: f64 = 1.0,
         /// Blending height, m: 20 m = z_ref. The paper's Eq. 17 anchors both laws at the standard
         /// height, the only height where its two formulas agree; any other blending height keeps
         /// the profile continuous by anchoring the log law to the power law there.
-        #[fmi(parameter, "z_blend", "m", desc = "height where log and power law meet")]
+        #[fmi(parameter, "z_blend", "m", desc = "height where log and power law meet", min > 0.0, max = 1000.0)]
         pub z_blend: f64 = 20.0,
         /// Davenport K: 0 means K = [0.4/ln(10/z0)]² (Davenport; docs/wind.md) = 0.0302 for z0 = 1 m,
         /// σ_u = 0.43 U10, near GB 50009 category D's I10 = 0.39 (docs/references.md).
-        #[fmi(parameter, "K", "1", desc = "Davenport K; <= 0: [0.4/ln(10/z0)]^2")]
+        #[fmi(parameter, "K", "1", desc = "Davenport K; <= 0: [0.4/ln(10/z0)]^2", max = 1.0)]
         pub k: f64 = 0.0,
         /// Coherence decay along the span (horizontal, across the wind): 16 (Simiu & Scanlan,
         /// docs/references.md default C_span = 16).
-        #[fmi(parameter, "C_x", "1", desc = "coherence decay along the track (horizontal)")]
+        #[fmi(parameter, "C_x", "1", desc = "coherence decay along the track (horizontal)", min = 0.0, max = 100.0)]
         pub cx: f64 = 16.0,
         /// Vertical coherence decay: 10 (Simiu & Scanlan, docs/references.md).
-        #[fmi(parameter, "C_z", "1", desc = "coherence decay, vertical")]
+        #[fmi(parameter, "C_z", "1", desc = "coherence decay, vertical", min = 0.0, max = 100.0)]
         pub cz: f64 = 10.0,
         /// simulate the fluctuation (false: mean wind only)
         #[fmi(parameter, "turbulence", "")]
@@ -78,128 +78,128 @@ fmi2::variables! {
         /// Time step of the stored field, s: 0.01 s = 20 samples per period at f_cut, so linear
         /// interpolation in time errs by at most (π f_cut dt)²/2 ≈ 1.2 % at f_cut and far less
         /// below (docs/wind.md).
-        #[fmi(parameter, "dt", "s", desc = "time step of the generated field")]
+        #[fmi(parameter, "dt", "s", desc = "time step of the generated field", min = 1e-4, max = 1.0)]
         pub dt: f64 = 0.01,
         /// Frequency cut-off, Hz: 5 Hz (docs/references.md "HSM numerics": covers car-body, pier/deck
         /// and the lower bogie modes; < 1.2 % of the Davenport variance lies above 5 Hz at 8 m/s).
-        #[fmi(parameter, "f_cut", "Hz", desc = "highest simulated frequency")]
+        #[fmi(parameter, "f_cut", "Hz", desc = "highest simulated frequency", min > 0.0, max = 100.0)]
         pub f_cut: f64 = 5.0,
         /// Period of the simulated field, s: 60 s. The field is a function of the seed and the
         /// parameters only, never of the run's stop time, so the first seconds of a seed are the
         /// same in a run of any length and in hosts that announce no stop time. 60 s covers the
         /// longest passage the examples run (the 90 m viaduct with its approaches at 50 km/h,
         /// ≈ 9 s) several times over; a longer run sees the field repeat (warned once).
-        #[fmi(parameter, "duration", "s", desc = "period of the simulated field (independent of the run's stop time; repeats after)")]
+        #[fmi(parameter, "duration", "s", desc = "period of the simulated field (independent of the run's stop time; repeats after)", min > 0.0, max = 86400.0)]
         pub duration: f64 = DURATION,
         /// Spacing of the points along the car's path, m: 2 m, 1/10 of the car length, so the
         /// car's load integrates the field's spatial variation over 10 intervals.
-        #[fmi(parameter, "path.spacing", "m", desc = "spacing of the field points along the car's path")]
+        #[fmi(parameter, "path.spacing", "m", desc = "spacing of the field points along the car's path", min = 0.1, max = 100.0)]
         pub path_spacing: f64 = 2.0,
         /// x where the wind zone starts
-        #[fmi(parameter, "zone.start", "m")]
+        #[fmi(parameter, "zone.start", "m", min = -1e5, max = 1e5)]
         pub zone_start: f64 = 0.0,
         /// x where the wind zone ends (default: end of the bridge)
-        #[fmi(parameter, "zone.end", "m")]
+        #[fmi(parameter, "zone.end", "m", min = -1e5, max = 1e5)]
         pub zone_end: f64 = layout.bridge_length(),
         /// Pier height, m: 50 m, the paper's high-pier case (§4.2).
-        #[fmi(parameter, "pier[{p}].height", "m", for p in layout.piers(), desc = "pier height, base (ground) to pier top")]
+        #[fmi(parameter, "pier[{p}].height", "m", for p in layout.piers(), desc = "pier height, base (ground) to pier top", min = 1.0, max = 500.0)]
         pub pier_heights: Vec<f64> = 50.0,
         /// Pier top to girder soffit, m: 0.3 m, an estimate [E] for a pot bearing (≈ 0.1–0.15 m)
         /// on its plinth; replace with the drawing.
-        #[fmi(parameter, "bearing.height", "m", desc = "pier top to girder soffit")]
+        #[fmi(parameter, "bearing.height", "m", desc = "pier top to girder soffit", min = 0.0, max = 10.0)]
         pub bearing_height: f64 = 0.3,
         /// Girder depth, m: 1.8 m (docs/references.md representative 30 m metro box [E]).
-        #[fmi(parameter, "girder.depth", "m", desc = "girder depth")]
+        #[fmi(parameter, "girder.depth", "m", desc = "girder depth", min > 0.0, max = 20.0)]
         pub girder_depth: f64 = 1.8,
         /// Girder centroid above its soffit, m: 1.144 m (docs/references.md [C]).
-        #[fmi(parameter, "girder.axis_height", "m", desc = "girder axis (centroid) above the soffit")]
+        #[fmi(parameter, "girder.axis_height", "m", desc = "girder axis (centroid) above the soffit", min = 0.0, max = 20.0)]
         pub girder_axis: f64 = 1.144,
         /// Rail top above deck top, m: 0.5 m (docs/references.md, HSR file id 16335883559 [V]; metro
         /// 0.5–0.7 m).
-        #[fmi(parameter, "rail.height", "m", desc = "rail top above deck top")]
+        #[fmi(parameter, "rail.height", "m", desc = "rail top above deck top", min = 0.0, max = 5.0)]
         pub rail_height: f64 = 0.5,
         /// Air density, kg/m³: 1.225, ISO 2533 standard atmosphere at sea level (docs/wind.md).
-        #[fmi(parameter, "rho", "kg/m3", desc = "air density")]
+        #[fmi(parameter, "rho", "kg/m3", desc = "air density", min = 0.0, max = 2.0)]
         pub rho: f64 = 1.225,
         /// Pier width facing the wind, m: the 2.0 m side of the 3.8 m × 2.0 m section (paper
         /// Fig. 13; 3.8 m across the track, docs/references.md).
-        #[fmi(parameter, "pier.b", "m", desc = "pier width facing the wind")]
+        #[fmi(parameter, "pier.b", "m", desc = "pier width facing the wind", min > 0.0, max = 50.0)]
         pub pier_b: f64 = 2.0,
         /// Pier force coefficient: c_f,0 = 1.70 for d/b = 3.8/2.0 = 1.9 (EN 1991-1-4 Fig. 7.23,
         /// docs/references.md), ψ_r = 1 (sharp corners, Fig. 7.24), ψ_λ = 1 (no free end: the cap and
         /// deck close the top; conservative, docs/references.md).
-        #[fmi(parameter, "pier.C_D", "1", desc = "pier force coefficient on pier.b")]
+        #[fmi(parameter, "pier.C_D", "1", desc = "pier force coefficient on pier.b", min = 0.0, max = 10.0)]
         pub pier_cd: f64 = 1.70,
         /// Girder drag reference depth d_tot, m: 1.8 m girder + 1.0 m solid parapet [E]
         /// (EN 1991-1-4 Table 8.1; the car is loaded separately, so no traffic height).
-        #[fmi(parameter, "girder.D", "m", desc = "girder drag reference depth")]
+        #[fmi(parameter, "girder.D", "m", desc = "girder drag reference depth", min > 0.0, max = 50.0)]
         pub girder_d: f64 = 2.8,
         /// Deck width, m: 9.3 m (docs/references.md [E]).
-        #[fmi(parameter, "girder.B", "m", desc = "deck width (lift/moment)")]
+        #[fmi(parameter, "girder.B", "m", desc = "deck width (lift/moment)", min > 0.0, max = 100.0)]
         pub girder_b: f64 = 9.3,
         /// Girder drag coefficient: c_fx,0 = 1.51 at b/d_tot = 3.32 with solid parapets
         /// (EN 1991-1-4 §8.3.1, Fig. 8.3; docs/references.md [C]).
-        #[fmi(parameter, "girder.C_D", "1", desc = "girder drag coefficient")]
+        #[fmi(parameter, "girder.C_D", "1", desc = "girder drag coefficient", min = 0.0, max = 10.0)]
         pub girder_cd: f64 = 1.51,
         /// Girder lift coefficient: +0.9 (upwards), EN 1991-1-4 §8.3.3(1) Note (±0.9 without
         /// tests).
-        #[fmi(parameter, "girder.C_L", "1", desc = "girder lift coefficient (+up)")]
+        #[fmi(parameter, "girder.C_L", "1", desc = "girder lift coefficient (+up)", min = -10.0, max = 10.0)]
         pub girder_cl: f64 = 0.9,
         /// Girder moment coefficient about +x: −0.225 = the lift at e = b/4 on the windward side
         /// (EN 1991-1-4 §8.3.3(4)): M_x = −F_z b/4, so C_M = −C_L/4.
-        #[fmi(parameter, "girder.C_M", "1", desc = "girder moment coefficient about +x on B^2")]
+        #[fmi(parameter, "girder.C_M", "1", desc = "girder moment coefficient about +x on B^2", min = -10.0, max = 10.0)]
         pub girder_cm: f64 = -0.225,
         /// Height of the drag's line of action above the girder axis, m: d_tot/2 − 1.144 =
         /// 0.256 m (centre of the 2.8 m reference face over the soffit minus the centroid).
-        #[fmi(parameter, "girder.e_D", "m", desc = "drag line of action above the girder axis")]
+        #[fmi(parameter, "girder.e_D", "m", desc = "drag line of action above the girder axis", min = -20.0, max = 20.0)]
         pub girder_e_drag: f64 = 0.256,
         /// Car-body length, m: 20.02 m (paper Table 3).
-        #[fmi(parameter, "car.length", "m", desc = "car-body length")]
+        #[fmi(parameter, "car.length", "m", desc = "car-body length", min = 1.0, max = 100.0)]
         pub car_length: f64 = 20.02,
         /// Reference area A_ref of the car's C_F, C_L, C_M (the paper's S_v, which it does not
         /// give), m²: 10 m², the reference area A₀ of EN 14067-6, within 4 % of the car's frontal
         /// area (2.8 × 3.695 m). On the 74 m² side area the fits would give side-force coefficients
         /// of 2.7 at β = 26° and 13.9 at 90°, against ≈ 0.3–0.6 and at most ≈ 1.8 for rail vehicles
         /// (docs/wind.md §5 gives the evidence and the implied coefficients).
-        #[fmi(parameter, "car.A_ref", "m2", desc = "reference area of the car's C_F, C_L, C_M (the paper's S_v)")]
+        #[fmi(parameter, "car.A_ref", "m2", desc = "reference area of the car's C_F, C_L, C_M (the paper's S_v)", min > 0.0, max = 500.0)]
         pub car_area: f64 = 10.0,
         /// Reference length l_ref of C_M, m: 3 m, the reference length of EN 14067-6, whose
         /// normalisation the 10 m² area follows (the paper's H_v is the other candidate; as a yaw
         /// moment it only shares the side force out between the bogies).
-        #[fmi(parameter, "car.l_ref", "m", desc = "reference length of the car's C_M (the paper's H_v)")]
+        #[fmi(parameter, "car.l_ref", "m", desc = "reference length of the car's C_M (the paper's H_v)", min > 0.0, max = 100.0)]
         pub car_l_ref: f64 = 3.0,
         /// Which moment C_M gives ([`crate::loads::MomentAxis`] code): 3, the yaw moment about the
         /// car's centre, as the paper names it ("the yaw moment", Eqs. 23–24, whose entry and exit
         /// ramps build it from the force times a longitudinal lever) and as its shape says (peak at
         /// β = 35.6°, zero at 69.5°, as a leading car's yaw moment; read as a rolling moment its
         /// centre of pressure would fall from 3 m to below the rail as β grows).
-        #[fmi(parameter, "car.C_M_axis", "", desc = "moment of the C_M fit: 1 roll about the track centreline at rail level, 2 roll about the leeward rail (EN 14067-6), 3 yaw about the car centre")]
+        #[fmi(parameter, "car.C_M_axis", "", desc = "moment of the C_M fit: 1 roll about the track centreline at rail level, 2 roll about the leeward rail (EN 14067-6), 3 yaw about the car centre", min = 1, max = 3)]
         pub car_cm_axis: i32 = 3,
         /// Height of the side force above rail top when C_M is a yaw moment, m: the mass centre,
         /// 1.929 m (paper Table 3), 0.08 m above the centroid of the car's side profile from rail
         /// to roof (3.695 m / 2): the side force then adds no aerodynamic roll moment about the
         /// mass centre, and the car overturns through its suspension and wheels alone.
-        #[fmi(parameter, "car.h_F", "m", desc = "height of the side force above rail top when C_M is a yaw moment")]
+        #[fmi(parameter, "car.h_F", "m", desc = "height of the side force above rail top when C_M is a yaw moment", min = 0.0, max = 10.0)]
         pub car_h_force: f64 = 1.929,
         /// Leeward rail's distance from the track centreline, m: half the 1435 mm standard gauge.
-        #[fmi(parameter, "car.b_lee", "m", desc = "leeward rail's distance from the track centreline (lever of the lift, axis 2)")]
+        #[fmi(parameter, "car.b_lee", "m", desc = "leeward rail's distance from the track centreline (lever of the lift, axis 2)", min > 0.0, max = 5.0)]
         pub car_b_lee: f64 = 0.7175,
         /// Mass-centre height above rail top, m: 1.929 m (paper Table 3).
-        #[fmi(parameter, "car.h_cg", "m", desc = "car-body mass centre above rail top (the loads are given about it)")]
+        #[fmi(parameter, "car.h_cg", "m", desc = "car-body mass centre above rail top (the loads are given about it)", min > 0.0, max = 10.0)]
         pub car_h_cg: f64 = 1.929,
         /// Car lift coefficient: 0 (the paper gives no lift fit; lift is optional, issue 7).
-        #[fmi(parameter, "car.C_L", "1", desc = "car lift coefficient on car.A_ref (+up)")]
+        #[fmi(parameter, "car.C_L", "1", desc = "car lift coefficient on car.A_ref (+up)", min = -10.0, max = 10.0)]
         pub car_cl: f64 = 0.0,
         /// Wind direction to the track, rad: π/2, the paper's α = 90° (§4.2).
-        #[fmi(parameter, "wind.angle", "rad", desc = "wind direction to the track for the car (Eq. 20)")]
+        #[fmi(parameter, "wind.angle", "rad", desc = "wind direction to the track for the car (Eq. 20)", min = -std::f64::consts::TAU, max = std::f64::consts::TAU)]
         pub wind_angle: f64 = std::f64::consts::FRAC_PI_2,
         /// Lower end of the C_F, C_M fits' range, rad: 0.
-        #[fmi(parameter, "car.beta_min", "rad", desc = "lower end of the fits' range")]
+        #[fmi(parameter, "car.beta_min", "rad", desc = "lower end of the fits' range", min = 0.0, max = std::f64::consts::FRAC_PI_2)]
         pub beta_min: f64 = 0.0,
         /// Upper end of the fits' range, rad: 70° covers every case the paper itself applies them
         /// to (U_ref 5–30 m/s at 60–100 km/h on the 50 m pier: β ≈ 13°–67°); beyond it (a slow or
         /// standing car) the quadratic runs away (C_F(90°) = 13.9).
-        #[fmi(parameter, "car.beta_max", "rad", desc = "upper end of the fits' range")]
+        #[fmi(parameter, "car.beta_max", "rad", desc = "upper end of the fits' range", min = 0.0, max = std::f64::consts::FRAC_PI_2)]
         pub beta_max: f64 = 70.0 * std::f64::consts::PI / 180.0,
     }
 }

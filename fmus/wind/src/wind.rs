@@ -111,21 +111,47 @@ impl Params {
                 layout.piers()
             ));
         }
-        if self.pier_heights.iter().any(|h| h.is_nan() || *h <= 0.0) {
-            return Err("pier heights must be > 0".into());
+        for (p, h) in self.pier_heights.iter().enumerate() {
+            if !(h.is_finite() && *h > 0.0) {
+                return Err(format!("pier[{}].height = {h} must be > 0", p + 1));
+            }
         }
-        if self.path_spacing.is_nan() || self.path_spacing <= 0.0 {
-            return Err("path.spacing must be > 0".into());
+        if !(self.path_spacing.is_finite() && self.path_spacing > 0.0) {
+            return Err(format!("path.spacing = {} must be > 0", self.path_spacing));
         }
         if let Some(why) = self.car.invalid() {
             return Err(why);
         }
-        if !(self.cx >= 0.0 && self.cz >= 0.0) {
-            return Err("coherence decays must be >= 0".into());
+        for (name, c) in [("C_x", self.cx), ("C_z", self.cz)] {
+            if !(c.is_finite() && c >= 0.0) {
+                return Err(format!("{name} = {c}: a coherence decay must be >= 0"));
+            }
+        }
+        // Equal ends are the empty zone (no wind on the car); reversed ones are a mistake.
+        if self
+            .zone_end
+            .partial_cmp(&self.zone_start)
+            .is_none_or(|o| o == std::cmp::Ordering::Less)
+        {
+            return Err(format!(
+                "zone.end = {} must be >= zone.start = {} (equal: no wind zone)",
+                self.zone_end, self.zone_start
+            ));
+        }
+        let path = (self.zone_end - self.zone_start) / self.path_spacing;
+        if path > MAX_PATH_POINTS as f64 {
+            return Err(format!(
+                "zone.start = {}, zone.end = {} and path.spacing = {} give {path:.0} points on \
+                 the car's path, more than {MAX_PATH_POINTS}",
+                self.zone_start, self.zone_end, self.path_spacing
+            ));
         }
         Ok(())
     }
 }
+
+/// Most points on the car's path: the field's cost grows with the square of its points.
+pub const MAX_PATH_POINTS: usize = 2000;
 
 impl Wind {
     /// Builds the points and simulates the field over [0, duration] s.
@@ -178,7 +204,12 @@ impl Wind {
             spectrum,
         };
         let field = if params.turbulence && spectrum.u10 > 0.0 {
-            simulate(&points, &cfg)?
+            simulate(&points, &cfg).map_err(|e| {
+                format!(
+                    "{e} (duration = {duration} s, dt = {} s, f_cut = {} Hz, path.spacing = {} m)",
+                    params.dt, params.f_cut, params.path_spacing
+                )
+            })?
         } else {
             cfg.grid()?;
             Field::zero(points.len(), params.dt)

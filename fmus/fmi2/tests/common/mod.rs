@@ -51,6 +51,7 @@ impl Model for Probe {
             description: "panic in the next step".into(),
             depends_on: None,
             initial_depends_on: None,
+            range: Default::default(),
         });
         t.parameter_value("label", Value::String("hello".into()), "", "a string");
         t.output("x", "m", "state", &[]);
@@ -66,6 +67,7 @@ impl Model for Probe {
             description: "steps taken".into(),
             depends_on: Some(vec![]),
             initial_depends_on: Some(vec![]),
+            range: Default::default(),
         });
         t.output("y", "m", "x + tune + u (feedthrough)", &[U, TUNE]);
         if resources.is_some_and(|r| r.join("extra").exists()) {
