@@ -116,11 +116,14 @@ impl std::fmt::Display for LogLine {
     }
 }
 
-/// Receives an instance's log messages: keeps the last `LOG_KEEP` for error reports and echoes
-/// warnings and worse to stderr if asked.
+/// Receives an instance's log messages: keeps the last `LOG_KEEP` for error reports, counts
+/// them all, and echoes warnings and worse to stderr if asked, at most `ECHO_LIMIT` of them per
+/// instance (an FMU that logs every step would otherwise bury the run's own output and slow it
+/// down by its terminal).
 #[derive(Debug)]
 pub struct LogSink {
     lines: Mutex<VecDeque<LogLine>>,
+    counts: Mutex<LogCounts>,
     /// Echo messages with at least this status to stderr (None: never).
     pub echo: Option<Fmi2Status>,
 }
@@ -128,27 +131,96 @@ pub struct LogSink {
 /// How many recent log lines an instance keeps for error messages.
 pub const LOG_KEEP: usize = 200;
 
+/// How many messages per instance are echoed to stderr; the rest are counted (and the last
+/// `LOG_KEEP` kept) but not shown.
+pub const ECHO_LIMIT: u64 = 100;
+
+/// Longest message kept, in bytes (csrc/callbacks.c cuts there too).
+pub const MESSAGE_MAX: usize = 4096;
+
+/// Flags csrc/callbacks.c passes with a message.
+const FLAG_TRUNCATED: c_int = 1;
+const FLAG_UNFORMATTED: c_int = 2;
+
+/// What an instance logged over the run, for the sidecar.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
+pub struct LogCounts {
+    /// Messages received.
+    pub messages: u64,
+    /// Messages echoed to stderr.
+    pub echoed: u64,
+    /// Messages that would have been echoed but for `ECHO_LIMIT`.
+    pub suppressed: u64,
+    /// Messages cut at `MESSAGE_MAX` bytes.
+    pub truncated: u64,
+    /// Messages whose format had a conversion cosim does not expand (such as `%n`): kept as
+    /// the raw format text.
+    pub unformatted: u64,
+}
+
 impl LogSink {
     /// A sink that echoes messages of status `echo` or worse to stderr.
     pub fn new(echo: Option<Fmi2Status>) -> Arc<LogSink> {
         Arc::new(LogSink {
             lines: Mutex::new(VecDeque::new()),
+            counts: Mutex::new(LogCounts::default()),
             echo,
         })
     }
 
-    /// Stores a line (dropping the oldest beyond `LOG_KEEP`).
-    pub fn push(&self, line: LogLine) {
-        if let Some(level) = self.echo
-            && line.status >= level
+    /// Counts and stores a line (cut at `MESSAGE_MAX` bytes; the oldest dropped beyond
+    /// `LOG_KEEP`), echoing it if its status asks for it and the instance has not used up
+    /// `ECHO_LIMIT`.
+    pub fn push(&self, mut line: LogLine) {
+        if line.message.len() > MESSAGE_MAX {
+            let mut cut = MESSAGE_MAX;
+            while !line.message.is_char_boundary(cut) {
+                cut -= 1;
+            }
+            line.message.truncate(cut);
+            line.message.push_str(" [truncated]");
+            self.counts().truncated += 1;
+        }
+        self.store(line);
+    }
+
+    /// As `push` for a message already bounded (and its marks appended) by csrc/callbacks.c.
+    fn store(&self, line: LogLine) {
         {
-            eprintln!("{line}");
+            let mut c = self.counts();
+            c.messages += 1;
+            if let Some(level) = self.echo
+                && line.status >= level
+            {
+                if c.echoed < ECHO_LIMIT {
+                    c.echoed += 1;
+                    eprintln!("{line}");
+                } else {
+                    if c.suppressed == 0 {
+                        eprintln!(
+                            "[{}] further messages suppressed ({ECHO_LIMIT} shown; all are \
+                             counted in the sidecar)",
+                            line.instance
+                        );
+                    }
+                    c.suppressed += 1;
+                }
+            }
         }
         let mut lines = self.lines.lock().unwrap_or_else(|e| e.into_inner());
         if lines.len() == LOG_KEEP {
             lines.pop_front();
         }
         lines.push_back(line);
+    }
+
+    fn counts(&self) -> std::sync::MutexGuard<'_, LogCounts> {
+        self.counts.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The counts so far.
+    pub fn log_counts(&self) -> LogCounts {
+        self.counts().clone()
     }
 
     /// The last `n` stored lines, oldest first.
@@ -168,10 +240,12 @@ fn lossy(p: *const c_char) -> String {
     }
 }
 
-/// Called from csrc/callbacks.c with the formatted message; `env` is a `*const LogSink`.
+/// Called from csrc/callbacks.c with the formatted message (at most `MESSAGE_MAX` bytes, its
+/// strings copied there from the FMU's memory without faulting); `env` is a `*const LogSink`.
 ///
 /// # Safety
-/// `env` must be null or the pointer to a live `LogSink` given as componentEnvironment.
+/// `env` must be null or the pointer to a live `LogSink` given as componentEnvironment; the
+/// strings must be NUL-terminated.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn cosim_log_forward(
     env: *mut c_void,
@@ -179,13 +253,21 @@ pub unsafe extern "C" fn cosim_log_forward(
     status: c_int,
     category: *const c_char,
     message: *const c_char,
+    flags: c_int,
 ) {
-    let line = LogLine {
+    let mut line = LogLine {
         instance: lossy(instance),
         status: Fmi2Status::from_raw(status),
         category: lossy(category),
         message: lossy(message),
     };
+    if flags & FLAG_UNFORMATTED != 0 {
+        line.message
+            .push_str(" [format not expanded: it has a conversion such as %n]");
+    }
+    if flags & FLAG_TRUNCATED != 0 {
+        line.message.push_str(" [truncated]");
+    }
     // A panic must not unwind into C.
     let _ = std::panic::catch_unwind(|| {
         if env.is_null() {
@@ -193,7 +275,12 @@ pub unsafe extern "C" fn cosim_log_forward(
         } else {
             // SAFETY: env is the LogSink pointer we registered; it outlives the instance.
             let sink = unsafe { &*(env as *const LogSink) };
-            sink.push(line);
+            {
+                let mut c = sink.counts();
+                c.truncated += u64::from(flags & FLAG_TRUNCATED != 0);
+                c.unformatted += u64::from(flags & FLAG_UNFORMATTED != 0);
+            }
+            sink.store(line);
         }
     });
 }

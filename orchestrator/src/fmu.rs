@@ -36,6 +36,7 @@ pub struct Fmu {
     files: Arc<Files>,
     binary: Arc<Binary>,
     echo: Option<Fmi2Status>,
+    options: OpenOptions,
 }
 
 /// The unpacked part of an FMU: this platform's binaries folder from the start (the binary
@@ -188,6 +189,7 @@ impl Fmu {
             files: Arc::new(files),
             binary: Arc::new(binary),
             echo: options.echo,
+            options: options.clone(),
         })
     }
 
@@ -199,6 +201,11 @@ impl Fmu {
             .unpack_rest()
             .with_context(|| format!("{}: cannot unpack", self.path.display()))?;
         Ok(file_uri(&root.join("resources")))
+    }
+
+    /// The options it was opened with (a `cosim-host` process opens it again with them).
+    pub fn options(&self) -> &OpenOptions {
+        &self.options
     }
 
     /// Names of FMI functions the binary lacks.
@@ -494,10 +501,50 @@ impl Instance {
         // SAFETY: valid component.
         let s = unsafe { f(self.comp, t, h, 0) };
         self.step_time += t0.elapsed();
+        if Fmi2Status::from_raw(s) == Fmi2Status::Discard
+            && let Some(end) = self.terminated_at(t)
+        {
+            self.calls += 1;
+            self.time = Some(end);
+            return Err(crate::master::Terminated {
+                instance: self.name.clone(),
+                time: end,
+            }
+            .into());
+        }
         self.check("fmi2DoStep", s)?;
         // Calls after the step (fmi2GetReal of its outputs) happen at its end.
         self.time = Some(t + h);
         Ok(())
+    }
+
+    /// After a Discard from the step that started at `t`: the time the FMU reached if it has
+    /// ended the simulation (fmi2GetBooleanStatus(fmi2Terminated) true, FMI 2.0 CS §4.2.3),
+    /// from fmi2GetRealStatus(fmi2LastSuccessfulTime), else `t`, the one time known to be
+    /// reached. None (the Discard is an error) if the FMU cannot tell or says it has not.
+    fn terminated_at(&mut self, t: f64) -> Option<f64> {
+        let f = self.fmu.binary.functions.get_boolean_status?;
+        let mut terminated: fmi2_ffi::Fmi2Boolean = fmi2_ffi::FMI2_FALSE;
+        // SAFETY: valid component; the FMU writes one fmi2Boolean.
+        let s = unsafe { f(self.comp, fmi2_ffi::FMI2_TERMINATED, &mut terminated) };
+        self.calls += 1;
+        if Fmi2Status::from_raw(s) != Fmi2Status::Ok || terminated == fmi2_ffi::FMI2_FALSE {
+            return None;
+        }
+        let Some(f) = self.fmu.binary.functions.get_real_status else {
+            return Some(t);
+        };
+        let mut last = t;
+        // SAFETY: valid component; the FMU writes one fmi2Real.
+        let s = unsafe { f(self.comp, fmi2_ffi::FMI2_LAST_SUCCESSFUL_TIME, &mut last) };
+        self.calls += 1;
+        Some(
+            if Fmi2Status::from_raw(s) == Fmi2Status::Ok && last.is_finite() {
+                last
+            } else {
+                t
+            },
+        )
     }
 
     /// Saves the state into the instance's slot (fmi2GetFMUstate, reusing the slot).
@@ -610,6 +657,9 @@ impl Slave for Instance {
     }
     fn recent_log(&self) -> Vec<LogLine> {
         self.log.recent(20)
+    }
+    fn log_counts(&self) -> Option<fmi::LogCounts> {
+        Some(self.log.log_counts())
     }
 }
 

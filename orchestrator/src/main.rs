@@ -24,7 +24,7 @@ use cosim::system::{Overrides, System};
     version,
     about,
     long_about = None,
-    after_help = "Examples:\n  cosim inspect target/fmus/oscillator.fmu\n  cosim check examples/two_mass/iterative.json\n  cosim run examples/two_mass/iterative.json --output results.csv\n  cosim run examples/two_mass/jacobi.json --step 1e-4 --stop 1\n\nThe system description format, the algorithms and error messages are described in\ndocs/cosim.md; the JSON Schema is docs/system.schema.json.\n\nExit status: 0 success; 1 error (a line `error: ...`); 2 bad command line; 3 (run) completed, but\nsome steps or the initial coupling did not converge to the tolerance (counted on stderr and in\nthe sidecar)."
+    after_help = "Examples:\n  cosim inspect target/fmus/oscillator.fmu\n  cosim check examples/two_mass/iterative.json\n  cosim run examples/two_mass/iterative.json --output results.csv\n  cosim run examples/two_mass/jacobi.json --step 1e-4 --stop 1\n\nThe system description format, the algorithms and error messages are described in\ndocs/cosim.md; the JSON Schema is docs/system.schema.json.\n\nExit status: 0 success; 1 error (a line `error: ...`); 2 bad command line; 3 (run) completed, but\nsome steps or the initial coupling did not converge to the tolerance (counted on stderr and in\nthe sidecar), (sweep) some cases failed or did not converge; 130/143 (run) stopped by SIGINT/SIGTERM at a step boundary, rows and sidecar kept."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -36,7 +36,7 @@ enum Command {
     /// Run a system to its stop time, writing the CSV results and a sidecar JSON
     /// (<csv>.json) with settings and statistics.
     Run {
-        /// System description (JSON).
+        /// System description (JSON, or SSP: an .ssp archive or an .ssd file).
         system: PathBuf,
         /// CSV result file (default: output.path of the system, else SYSTEM.csv).
         #[arg(long, short)]
@@ -59,14 +59,66 @@ enum Command {
     /// its binary and check its fmi2 functions, check parameters, connections and settings and
     /// connect; no resources unpacked, nothing instantiated, no stepping.
     Check {
-        /// System description (JSON).
+        /// System description (JSON, or SSP: an .ssp archive or an .ssd file).
         system: PathBuf,
         /// Shared library to load globally before the FMUs (repeatable).
         #[arg(long)]
         preload: Vec<PathBuf>,
-        /// Also unpack the FMUs, instantiate them and set their parameters.
+        /// Also unpack the FMUs, instantiate them, set their parameters and initialize them (the
+        /// FMUs' own checks at fmi2ExitInitializationMode and the initial coupling); no stepping.
         #[arg(long)]
         instantiate: bool,
+        /// Macro step in seconds (overrides master.step; needed for an SSP system without
+        /// a cosim annotation, as SSP has no step size).
+        #[arg(long)]
+        step: Option<f64>,
+    },
+    /// Sweep FMU parameters over a grid (and seeds): one run per case with the statistics of
+    /// chosen outputs, DIR/grid.csv and DIR/cases/<case>.json, resumable, in parallel or as a
+    /// Slurm array job (docs/sweeps.md). Exit status 3: some cases failed or did not converge.
+    Sweep {
+        /// Sweep description (JSON).
+        spec: PathBuf,
+        /// Results folder.
+        #[arg(long, short)]
+        output: PathBuf,
+        /// Cases run at once (default: the number of CPUs).
+        #[arg(long, short)]
+        jobs: Option<usize>,
+        /// Only write the case list, DIR/plan.jsonl.
+        #[arg(long, conflicts_with_all = ["case", "merge", "slurm"])]
+        plan: bool,
+        /// Run case I of the plan (0-based) and write its result file only.
+        #[arg(long, value_name = "I", conflicts_with_all = ["merge", "slurm"])]
+        case: Option<usize>,
+        /// Collect DIR/cases/ into DIR/grid.csv; exit status 1 if a case is missing.
+        #[arg(long, conflicts_with = "slurm")]
+        merge: bool,
+        /// Write DIR/sweep.sbatch (an array job), DIR/merge.sbatch and DIR/submit.sh.
+        #[arg(long)]
+        slurm: bool,
+        /// Time limit of one array task (Slurm format; default: from a case run before).
+        #[arg(long, requires = "slurm")]
+        time: Option<String>,
+        /// Memory of one array task (Slurm format).
+        #[arg(long, requires = "slurm", default_value = "1G")]
+        mem: String,
+        /// Rerun the cases that failed before (by default a finished case is reused, failed or
+        /// not).
+        #[arg(long)]
+        retry_failed: bool,
+        /// No progress bar.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Write a JSON system as an SSP 1.0 archive: SystemStructure.ssd and the FMUs under
+    /// resources/; step, algorithm and output travel in an org.crosswind.cosim annotation.
+    ExportSsp {
+        /// System description (JSON).
+        system: PathBuf,
+        /// The .ssp archive to write.
+        #[arg(long, short)]
+        output: PathBuf,
     },
     /// Show an FMU's capabilities and variables: reads the model description from the archive
     /// and loads the binary to check its fmi2 functions (nothing else is unpacked).
@@ -90,7 +142,14 @@ fn main() -> ExitCode {
         Ok(Outcome::NotConverged) => ExitCode::from(EXIT_NOT_CONVERGED),
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            // As if the signal had ended the process (128 + N), for shells and job runners.
+            match e
+                .chain()
+                .find_map(|c| c.downcast_ref::<cosim::signals::Interrupted>())
+            {
+                Some(i) => ExitCode::from(i.exit_status()),
+                None => ExitCode::FAILURE,
+            }
         }
     }
 }
@@ -118,7 +177,8 @@ fn real_main(cli: Cli) -> Result<Outcome> {
                 preload,
                 quiet_fmu_log: false,
             };
-            let sys = System::load(&system, &overrides)?;
+            cosim::signals::install().context("cannot install the SIGINT/SIGTERM handlers")?;
+            let (sys, _unpacked) = load(&system, &overrides)?;
             let report = cosim::run::run(&sys, !quiet)?;
             for w in &report.warnings {
                 eprintln!("warning: {w}");
@@ -137,6 +197,12 @@ fn real_main(cli: Cli) -> Result<Outcome> {
                 eprintln!(
                     "  {}: {} FMI calls, {:.6} s in fmi2DoStep",
                     u.name, u.calls, u.step_seconds
+                );
+            }
+            if let Some(end) = &s.ended_by {
+                eprintln!(
+                    "note: {end}; the run ended there: the last row is at t = {} s",
+                    cosim::fmu::time_label(sys.settings.start + s.steps as f64 * sys.settings.step)
                 );
             }
             let mut outcome = Outcome::Done;
@@ -165,14 +231,22 @@ fn real_main(cli: Cli) -> Result<Outcome> {
             system,
             preload,
             instantiate,
+            step,
         } => {
             let overrides = Overrides {
                 preload,
+                step,
                 ..Overrides::default()
             };
-            let sys = System::load(&system, &overrides)?;
+            let (sys, _unpacked) = load(&system, &overrides)?;
+            cosim::host::call_timeout(&sys)?;
             let master = if instantiate {
-                sys.instantiate()?
+                let mut m = cosim::host::instantiate(&sys)?;
+                // What `run` would refuse at initialization (a parameter outside its range, an
+                // inconsistent set) is refused here too.
+                m.initialize()?;
+                m.terminate()?;
+                m
             } else {
                 sys.instantiate_with(|name, fmu, _| {
                     Ok(Some(Box::new(Unopened {
@@ -196,6 +270,39 @@ fn real_main(cli: Cli) -> Result<Outcome> {
             ))?;
             Ok(Outcome::Done)
         }
+        Command::Sweep {
+            spec,
+            output,
+            jobs,
+            plan,
+            case,
+            merge,
+            slurm,
+            time,
+            mem,
+            retry_failed,
+            quiet,
+        } => sweep(
+            &spec,
+            &output,
+            jobs,
+            (plan, case, merge, slurm),
+            time.as_deref(),
+            &mem,
+            retry_failed,
+            quiet,
+        ),
+        Command::ExportSsp { system, output } => {
+            let e = cosim::ssp::export(&system, &output)?;
+            eprintln!(
+                "{} components, {} connections, {} FMU files -> {}",
+                e.components,
+                e.connections,
+                e.fmus.len(),
+                output.display()
+            );
+            Ok(Outcome::Done)
+        }
         Command::Inspect { fmu, json } => {
             let fmu = Fmu::open(&fmu, &OpenOptions::default())?;
             let text = if json {
@@ -207,6 +314,104 @@ fn real_main(cli: Cli) -> Result<Outcome> {
             Ok(Outcome::Done)
         }
     }
+}
+
+/// A system by its file's extension: `.ssp`/`.ssd` translated from SSP (the unpacked archive
+/// must outlive the run), anything else JSON.
+fn load(
+    system: &std::path::Path,
+    overrides: &Overrides,
+) -> Result<(System, Option<cosim::ssp::Unpacked>)> {
+    if cosim::ssp::is_ssp(system) {
+        let (sys, unpacked) = cosim::ssp::load(system, overrides)?;
+        Ok((sys, Some(unpacked)))
+    } else {
+        Ok((System::load(system, overrides)?, None))
+    }
+}
+
+/// `cosim sweep` in its five modes: run all, plan, one case, merge, Slurm scripts.
+#[allow(clippy::too_many_arguments)]
+fn sweep(
+    spec: &std::path::Path,
+    dir: &std::path::Path,
+    jobs: Option<usize>,
+    (plan, case, merge, slurm): (bool, Option<usize>, bool, bool),
+    time: Option<&str>,
+    mem: &str,
+    retry_failed: bool,
+    quiet: bool,
+) -> Result<Outcome> {
+    use cosim::sweep::{Status, Sweep};
+    let sw = Sweep::load(spec)?;
+    let failed = |n: usize| {
+        if n > 0 {
+            Outcome::NotConverged
+        } else {
+            Outcome::Done
+        }
+    };
+    if plan {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let path = sw.write_plan(dir)?;
+        eprintln!("{} cases -> {}", sw.cases.len(), path.display());
+        return Ok(Outcome::Done);
+    }
+    if let Some(i) = case {
+        let (r, reused) = sw.run_one(dir, i, retry_failed)?;
+        let how = if reused { "reused" } else { "done" };
+        match r.status {
+            Status::Ok => eprintln!("case {i} ({}): {how} in {:.3} s", r.case.case, r.wall_time),
+            s => eprintln!(
+                "case {i} ({}): {how}, {s:?}: {}",
+                r.case.case,
+                r.error.as_deref().unwrap_or("")
+            ),
+        }
+        return Ok(failed(usize::from(r.status != Status::Ok)));
+    }
+    if merge {
+        let s = sw.merge(dir)?;
+        eprintln!("{}", s.merge_report());
+        eprintln!("-> {}", dir.join("grid.csv").display());
+        if !s.missing.is_empty() {
+            bail!(
+                "{} of {} cases missing in {} (rerun them with --case I, or run the sweep again)",
+                s.missing.len(),
+                s.total,
+                dir.join("cases").display()
+            );
+        }
+        return Ok(failed(s.failed.len()));
+    }
+    if slurm {
+        let f = cosim::sweep::slurm::write(&sw, dir, time, mem)?;
+        for w in &f.warnings {
+            eprintln!("warning: {w}");
+        }
+        eprintln!(
+            "{} cases; time limit per case {} ({}), memory {mem}",
+            sw.cases.len(),
+            f.time,
+            f.time_source
+        );
+        print(format!(
+            "sbatch --parsable {}    # prints the array job id J\nsbatch --dependency=afterany:J {}\n# or both: {}",
+            f.array.display(),
+            f.merge.display(),
+            f.submit.display()
+        ))?;
+        return Ok(Outcome::Done);
+    }
+    let jobs = jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    let s = sw.run_all(dir, jobs, !quiet, retry_failed)?;
+    eprintln!("{}", s.run_report());
+    eprintln!("-> {}", dir.join("grid.csv").display());
+    Ok(failed(s.failed.len()))
 }
 
 /// Writes `text` and a newline to stdout: a failed write is an error naming stdout, where

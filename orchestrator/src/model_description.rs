@@ -831,12 +831,25 @@ pub(crate) mod tests {
     }
 
     /// The parse time of the fastest of three runs.
+    /// This thread's CPU time, s: unlike wall time it does not grow while other processes or
+    /// the other tests of this binary hold the cores.
+    fn thread_cpu_time() -> f64 {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: `ts` is a valid, writable timespec.
+        let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+        assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID)");
+        ts.tv_sec as f64 + 1e-9 * ts.tv_nsec as f64
+    }
+
     fn parse_time(text: &str) -> f64 {
-        (0..3)
+        (0..5)
             .map(|_| {
-                let t0 = std::time::Instant::now();
+                let t0 = thread_cpu_time();
                 let md = parse(text).unwrap();
-                let dt = t0.elapsed().as_secs_f64();
+                let dt = thread_cpu_time() - t0;
                 assert!(!md.variables.is_empty());
                 dt
             })
@@ -846,9 +859,10 @@ pub(crate) mod tests {
     /// Linear, not quadratic, in the number of variables and in the blank lines between them
     /// (each element's line number used to be counted from the start of the file: 5k/40k
     /// variables took 1.0/49 s). The time of 8× the input must stay below 24× the time of 1×
-    /// (linear: 8×; quadratic: 64×) — a ratio of the fastest of three runs each, so a busy
-    /// machine cannot fake or hide it — and 40 000 variables must parse in under 2 s (measured
-    /// ≈ 0.1 s, docs/bench-import.md). Absolute speed is the benchmark's business
+    /// (linear: 8×; quadratic: 64×) — a ratio of the fastest of five runs each in this
+    /// thread's CPU time, so a busy machine cannot fake or hide it — and 40 000 variables must
+    /// parse in under 2 s of CPU (measured ≈ 0.1 s, docs/bench-import.md). Absolute speed is the
+    /// benchmark's business
     /// (benches/import.rs); this is the guard against the quadratic coming back.
     #[test]
     fn parse_time_is_linear_in_the_size() {

@@ -1,4 +1,4 @@
-//! Results: a CSV file written as the run goes (header `time,<instance>.<variable>,…`), flushed
+//! Results: a CSV file written as the run goes (with the `csv` crate) (header `time,<instance>.<variable>,…`), flushed
 //! at least once a second and whenever the run ends, so a failed run keeps every row up to the
 //! failure; and a sidecar JSON (`<csv>.json`) with the system, settings, versions and statistics.
 //!
@@ -8,7 +8,7 @@
 //! output may be an input of the run.
 
 use std::fs::File;
-use std::io::{BufWriter, Read, Seek, Write};
+use std::io::{Read, Seek, Write};
 use std::os::unix::fs::MetadataExt;
 use std::os::unix::io::AsRawFd;
 use std::path::{Path, PathBuf};
@@ -16,33 +16,33 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 
+use crate::observe::{Finish, Observer};
+use crate::run::{Sidecar, Versions};
+use crate::system::System;
+
 /// Streaming CSV writer into a temporary file beside `path`, renamed to `path` by
 /// [`CsvWriter::finish`]; dropped unfinished, the temporary file is removed.
 pub struct CsvWriter {
-    out: BufWriter<File>,
+    out: csv::Writer<File>,
     path: PathBuf,
     temp: tempfile::TempPath,
     last_flush: Instant,
     every: u64,
     rows: u64,
+    // Reused for every number: the values are formatted here, not by the csv crate, whose own
+    // float formatting differs from Rust's `{:?}` that the results have always been written in.
+    field: String,
 }
 
 impl CsvWriter {
     /// Creates the folder of `path` and a temporary file there, and writes the header.
     pub fn create(path: &Path, names: &[String], every: u64) -> Result<CsvWriter> {
         let (file, temp) = temp_beside(path)?;
-        let mut out = BufWriter::new(file);
-        write!(out, "time")?;
-        for n in names {
-            // Names with commas or quotes are quoted as RFC 4180 asks.
-            if n.contains([',', '"', '\n']) {
-                write!(out, ",\"{}\"", n.replace('"', "\"\""))?;
-            } else {
-                write!(out, ",{n}")?;
-            }
-        }
-        writeln!(out)?;
-        out.flush()?;
+        let mut out = csv::Writer::from_writer(file);
+        // The csv crate quotes a name with a comma, quote or line break as RFC 4180 asks.
+        out.write_record(std::iter::once("time").chain(names.iter().map(String::as_str)))
+            .and_then(|()| out.flush().map_err(csv::Error::from))
+            .with_context(|| format!("cannot write {}", path.display()))?;
         Ok(CsvWriter {
             out,
             path: path.to_path_buf(),
@@ -50,20 +50,24 @@ impl CsvWriter {
             last_flush: Instant::now(),
             every: every.max(1),
             rows: 0,
+            field: String::new(),
         })
     }
 
     /// Writes the row of step `n` at time `t` if n is a multiple of `every` (or `force`).
     /// Values are written with Rust's shortest round-trip formatting (no precision lost).
     pub fn row(&mut self, n: u64, t: f64, values: &[f64], force: bool) -> Result<()> {
+        use std::fmt::Write as _;
         if !force && !n.is_multiple_of(self.every) {
             return Ok(());
         }
-        write!(self.out, "{t:?}")?;
-        for v in values {
-            write!(self.out, ",{v:?}")?;
+        for v in std::iter::once(&t).chain(values) {
+            self.field.clear();
+            write!(self.field, "{v:?}").expect("writing to a String");
+            self.out.write_field(&self.field)?;
         }
-        writeln!(self.out)?;
+        // An empty record ends the one written field by field.
+        self.out.write_record(None::<&[u8]>)?;
         self.rows += 1;
         if self.last_flush.elapsed().as_secs_f64() >= 1.0 {
             self.flush()?;
@@ -95,6 +99,94 @@ impl CsvWriter {
         temp.persist(&path)
             .with_context(|| format!("cannot rename the results into {}", path.display()))?;
         Ok(())
+    }
+}
+
+/// The results CSV of a system and its sidecar JSON, as an [`Observer`]: what `cosim run`
+/// writes ([`crate::run::run`]).
+///
+/// [`CsvFile::new`] refuses an output that is an input of the run, locks the output against
+/// other runs ([`OutputLock`], held until the `CsvFile` is dropped) and removes the previous
+/// run's sidecar; [`Observer::start`] opens the temporary CSV beside its final name and writes
+/// the header; [`Observer::finish`] renames it into place, failed or not, and writes the
+/// sidecar (with the error, if any).
+pub struct CsvFile<'a> {
+    system: &'a System,
+    sidecar: PathBuf,
+    writer: Option<CsvWriter>,
+    _lock: OutputLock,
+}
+
+impl<'a> CsvFile<'a> {
+    /// Checks, locks and clears the output of `system` (its `output` path).
+    pub fn new(system: &'a System) -> Result<CsvFile<'a>> {
+        check_outputs_are_not_inputs(&system.output, &system.inputs)?;
+        let lock = OutputLock::acquire(&system.output)?;
+        let sidecar = sidecar_path(&system.output);
+        // A sidecar left beside the old CSV would describe the new one while this run goes on
+        // (and for good if it stops before writing its own).
+        remove_if_present(&sidecar)?;
+        Ok(CsvFile {
+            system,
+            sidecar,
+            writer: None,
+            _lock: lock,
+        })
+    }
+}
+
+impl Observer for CsvFile<'_> {
+    fn start(&mut self, names: &[String]) -> Result<()> {
+        // The run hands over only the rows to keep: every row it is given is written.
+        self.writer = Some(CsvWriter::create(&self.system.output, names, 1)?);
+        Ok(())
+    }
+
+    fn row(&mut self, step: u64, t: f64, values: &[f64]) -> Result<()> {
+        match &mut self.writer {
+            Some(w) => w.row(step, t, values, true),
+            None => bail!("a row before the start of the run"),
+        }
+    }
+
+    fn finish(&mut self, end: &Finish<'_>) -> Result<()> {
+        // The partial CSV of a failed run is kept under its final name too, its sidecar saying
+        // why.
+        let persisted = self.writer.take().map_or(Ok(()), CsvWriter::finish);
+        let error = match (end.error, &persisted) {
+            (Some(e), _) | (None, Err(e)) => Some(format!("{e:#}")),
+            (None, Ok(())) => None,
+        };
+        let system = self.system;
+        let sidecar = Sidecar {
+            system_file: system.file.display().to_string(),
+            system: &system.spec,
+            settings: &system.settings,
+            connections: system.connection_names(),
+            initial_inputs: end.initial_inputs.to_vec(),
+            versions: Versions {
+                cosim: env!("CARGO_PKG_VERSION"),
+                fmus: system
+                    .instances
+                    .iter()
+                    .zip(&system.fmus)
+                    .map(|(n, f)| {
+                        (
+                            n.clone(),
+                            f.path.display().to_string(),
+                            f.md.generation_tool.clone(),
+                            f.md.guid.clone(),
+                        )
+                    })
+                    .collect(),
+            },
+            statistics: end.statistics.clone(),
+            warnings: end.warnings.to_vec(),
+            error,
+            rows: end.rows,
+        };
+        write_replacing(&self.sidecar, &serde_json::to_string_pretty(&sidecar)?)?;
+        persisted
     }
 }
 

@@ -1,4 +1,6 @@
-//! Running a loaded [`System`]: initialization, stepping, streaming results and the sidecar.
+//! Running a loaded [`System`]: initialization, stepping, and handing the recorded rows to
+//! observers ([`crate::observe`]): the CSV file and its sidecar for [`run`], any set of them for
+//! [`run_observed`].
 
 use std::time::Instant;
 
@@ -6,10 +8,8 @@ use anyhow::{Context, Result};
 use serde::Serialize;
 
 use crate::master::Statistics;
-use crate::output::{
-    CsvWriter, OutputLock, check_outputs_are_not_inputs, remove_if_present, sidecar_path,
-    write_replacing,
-};
+use crate::observe::{Finish, Observer};
+use crate::output::CsvFile;
 use crate::system::{ResolvedConnection, System, SystemFile};
 
 /// What the sidecar JSON holds.
@@ -54,7 +54,7 @@ pub struct RunReport {
     pub statistics: Statistics,
     /// Warnings.
     pub warnings: Vec<String>,
-    /// CSV rows written.
+    /// Rows recorded (handed to the observers; for [`run`], written to the CSV).
     pub rows: u64,
 }
 
@@ -63,29 +63,81 @@ pub struct RunReport {
 /// the CSV and the error is in the sidecar.
 ///
 /// Before anything is written: an output that is an input of the run is refused, the output is
-/// locked against other runs ([`OutputLock`]) and the previous run's sidecar removed. Both files
-/// are written beside their final names and renamed into place at the end, failed or not.
+/// locked against other runs ([`OutputLock`](crate::output::OutputLock)) and the previous run's
+/// sidecar removed. Both files are written beside their final names and renamed into place at
+/// the end, failed or not ([`CsvFile`]).
 pub fn run(system: &System, progress: bool) -> Result<RunReport> {
-    check_outputs_are_not_inputs(&system.output, &system.inputs)?;
-    let _lock = OutputLock::acquire(&system.output)?;
-    let side = sidecar_path(&system.output);
-    // A sidecar left beside the old CSV would describe the new one while this run goes on (and
-    // for good if it stops before writing its own).
-    remove_if_present(&side)?;
+    let mut csv = CsvFile::new(system)?;
+    let (result, report, time) = drive(system, progress, &mut [&mut csv])?;
+    result.with_context(|| {
+        format!(
+            "run stopped at t = {time} s; {} rows kept in {}",
+            report.rows,
+            system.output.display()
+        )
+    })?;
+    Ok(report)
+}
+
+/// Runs `system` to its stop time handing its recorded rows to `observers` (every
+/// `output.every` steps and the last step; see [`crate::observe`]), and nothing else: no file is
+/// written unless an observer writes it (give a [`CsvFile`] for what [`run`] writes).
+/// `progress` as for [`run`]. Every observer is finished, failed or not, before this returns.
+pub fn run_observed(
+    system: &System,
+    progress: bool,
+    observers: &mut [&mut dyn Observer],
+) -> Result<RunReport> {
+    let (result, report, time) = drive(system, progress, observers)?;
+    result.with_context(|| format!("run stopped at t = {time} s after {} rows", report.rows))?;
+    Ok(report)
+}
+
+/// The run of [`run`] and [`run_observed`]: Err if it never started (no observer finished),
+/// else the run's own result, its report and the time it reached.
+fn drive(
+    system: &System,
+    progress: bool,
+    observers: &mut [&mut dyn Observer],
+) -> Result<(Result<()>, RunReport, f64)> {
     let mut warnings = system.warnings.clone();
     let names: Vec<String> = system.record.iter().map(|r| r.2.clone()).collect();
-    let mut master = system.instantiate()?;
-    let mut csv = CsvWriter::create(&system.output, &names, system.every)?;
+    let mut master = crate::host::instantiate(system)?;
+    for o in observers.iter_mut() {
+        o.start(&names)?;
+    }
     warnings.extend(master.warnings().iter().cloned());
     let total = master.step_total();
+    let every = system.every.max(1);
     let started = Instant::now();
     let bar = indicatif::ProgressBar::with_draw_target(
         Some(total),
         indicatif::ProgressDrawTarget::hidden(),
     );
     let mut shown = false;
+    let mut rows = 0u64;
+    // The row observed last, given to the observers whatever `every` if a unit ends the run
+    // there.
+    let mut last = (0, 0.0, Vec::new());
+    let mut recorded = 0;
     let result = master.run(|n, t, values| {
-        csv.row(n, t, values, n == total)?;
+        let interrupted = crate::signals::pending();
+        // The last step is kept whatever `every` is: the state the run ended in; so is the
+        // step after which a signal stops the run.
+        if n.is_multiple_of(every) || n == total || interrupted.is_some() {
+            for o in observers.iter_mut() {
+                o.row(n, t, values)?;
+            }
+            rows += 1;
+            recorded = n;
+        }
+        if let Some(signal) = interrupted {
+            return Err(crate::signals::Interrupted { signal, time: t }.into());
+        }
+        last.0 = n;
+        last.1 = t;
+        last.2.clear();
+        last.2.extend_from_slice(values);
         if progress && n % 256 == 0 {
             if !shown && started.elapsed().as_secs_f64() > 1.0 {
                 bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
@@ -102,58 +154,47 @@ pub fn run(system: &System, progress: bool) -> Result<RunReport> {
         Ok(())
     });
     bar.finish_and_clear();
-    let result = result.and_then(|_| master.terminate());
-    let rows = csv.rows();
-    // The partial CSV of a failed run is kept under its final name too, its sidecar saying why.
-    let result = match (result, csv.finish()) {
-        (Ok(()), Err(e)) => Err(e),
-        (r, _) => r,
-    };
+    let result = result.and_then(|_| {
+        if master.ended_by().is_some() && recorded != last.0 {
+            for o in observers.iter_mut() {
+                o.row(last.0, last.1, &last.2)?;
+            }
+            rows += 1;
+        }
+        master.terminate()
+    });
     for w in master.warnings() {
         if !warnings.contains(w) {
             warnings.push(w.clone());
         }
     }
     let statistics = master.statistics();
-    let sidecar = Sidecar {
-        system_file: system.file.display().to_string(),
-        system: &system.spec,
-        settings: &system.settings,
-        connections: system.connection_names(),
-        initial_inputs: master.initial_inputs().to_vec(),
-        versions: Versions {
-            cosim: env!("CARGO_PKG_VERSION"),
-            fmus: system
-                .instances
-                .iter()
-                .zip(&system.fmus)
-                .map(|(n, f)| {
-                    (
-                        n.clone(),
-                        f.path.display().to_string(),
-                        f.md.generation_tool.clone(),
-                        f.md.guid.clone(),
-                    )
-                })
-                .collect(),
-        },
-        statistics: statistics.clone(),
-        warnings: warnings.clone(),
-        error: result.as_ref().err().map(|e| format!("{e:#}")),
+    let time = master.time();
+    let end = Finish {
+        statistics: &statistics,
+        warnings: &warnings,
         rows,
+        time,
+        initial_inputs: master.initial_inputs(),
+        error: result.as_ref().err(),
     };
-    write_replacing(&side, &serde_json::to_string_pretty(&sidecar)?)?;
-    result.with_context(|| {
-        format!(
-            "run stopped at t = {} s; {} rows kept in {}",
-            master.time(),
+    // The run's own error comes first; an observer's failure to finish is the error only of a
+    // run that went well.
+    let mut finished = Ok(());
+    for o in observers.iter_mut() {
+        let r = o.finish(&end);
+        if finished.is_ok() {
+            finished = r;
+        }
+    }
+    let result = result.and(finished);
+    Ok((
+        result,
+        RunReport {
+            statistics,
+            warnings,
             rows,
-            system.output.display()
-        )
-    })?;
-    Ok(RunReport {
-        statistics,
-        warnings,
-        rows,
-    })
+        },
+        time,
+    ))
 }

@@ -28,6 +28,7 @@ fn discrete(name: &str, ty: VarType, causality: Causality, start: Option<Value>)
         description: String::new(),
         depends_on: (causality == Causality::Output).then(Vec::new),
         initial_depends_on: (causality == Causality::Output).then(Vec::new),
+        range: Default::default(),
     }
 }
 

@@ -108,10 +108,17 @@ fn a_diverging_fmu_stops_cleanly_and_keeps_the_rows() {
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("r.csv");
     let file = dir.path().join("sys.json");
-    // Negative damping c = −2000 N·s/m on 1 kg: x grows like e^{2000 t} and overflows to ±inf
-    // near t ≈ 0.35 s; the master must stop at the first non-finite output.
+    // A coupling spring far too stiff for an explicit (Jacobi) exchange at this step: k_c h²/m
+    // = 1000 ≫ 4, so the exchanged positions grow by about that factor per step and overflow to
+    // ±inf after some hundred steps (each FMU alone is exact and stable; the FMUs' ranges refuse
+    // the negative damping this test used before); the master must stop at the first
+    // non-finite output.
     let text = two_mass_json(&master("jacobi", "constant", 1e-3, ""), &csv)
-        .replace("\"c\": 0.1", "\"c\": -2000");
+        .replace("\"k_c\": 20,", "\"k_c\": 1000000000,");
+    assert!(
+        text.contains("1000000000"),
+        "the fixture must set the stiff spring"
+    );
     std::fs::write(&file, text).unwrap();
     let sys = System::load(&file, &Overrides::default()).unwrap();
     let err = format!("{:#}", cosim::run::run(&sys, false).unwrap_err());

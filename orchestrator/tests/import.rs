@@ -455,3 +455,115 @@ fn a_binary_with_a_library_beside_it_loads() {
     Slave::get_real(&mut g, &[0], &mut k).unwrap();
     assert_eq!(k[0], 5.0, "k from the library beside the binary");
 }
+
+/// GAIN_XML with the end-of-run parameters of gain.c.
+fn ending_xml() -> String {
+    GAIN_XML.replace(
+        "  </ModelVariables>",
+        r#"    <ScalarVariable name="end_at" valueReference="8" causality="parameter" variability="fixed"><Real start="1e300"/></ScalarVariable>
+    <ScalarVariable name="discard_at" valueReference="9" causality="parameter" variability="fixed"><Real start="1e300"/></ScalarVariable>
+  </ModelVariables>"#,
+    )
+}
+
+/// The rows of a CSV of (time, one value).
+fn csv_rows(path: &Path) -> Vec<(f64, f64)> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let (t, v) = l.split_once(',').unwrap();
+            (t.parse().unwrap(), v.parse().unwrap())
+        })
+        .collect()
+}
+
+/// FMI 2.0 CS §4.2.3: an FMU that ends the simulation (fmi2Discard from fmi2DoStep with
+/// fmi2Terminated true) ends the run cleanly, at the step it reached.
+#[test]
+fn an_fmu_that_ends_the_simulation_ends_the_run_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = gain_fmu(dir.path(), &ending_xml(), true);
+    let csv = dir.path().join("one.csv");
+    let sidecar = dir.path().join("one.csv.json");
+    let run = |parameters: &str| {
+        let sys = one_gain_system(dir.path(), &fmu, parameters, 0.1);
+        cosim(&[OsStr::new("run"), OsStr::new("-q"), sys.as_os_str()])
+    };
+    // z = ∫ u dt = 3 t. Ending at the end of the step to 0.5 s: that step is complete, its row
+    // is the last, as FMPy records a run up to the terminate time.
+    let (ok, _, err) = run(r#""u": 3, "end_at": 0.5"#);
+    assert!(ok, "{err}");
+    assert!(
+        err.contains("note: g ended the simulation at t = 0.5 s (fmi2Terminated)"),
+        "{err}"
+    );
+    let rows = csv_rows(&csv);
+    assert_eq!(rows.len(), 6, "{rows:?}");
+    for (n, (t, z)) in rows.iter().enumerate() {
+        let want = n as f64 * 0.1;
+        assert!(
+            (t - want).abs() < 1e-12 && (z - 3.0 * want).abs() < 1e-12,
+            "{rows:?}"
+        );
+    }
+    let side: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&sidecar).unwrap()).unwrap();
+    assert_eq!(side["error"], serde_json::Value::Null);
+    assert_eq!(side["rows"], 6);
+    assert_eq!(side["statistics"]["steps"], 5);
+    assert_eq!(side["statistics"]["ended_by"]["instance"], "g");
+    assert_eq!(side["statistics"]["ended_by"]["time"], 0.5);
+    // Every other row: the last one is written all the same.
+    let sys = one_gain_system(dir.path(), &fmu, r#""u": 3, "end_at": 0.5"#, 0.1);
+    let text = std::fs::read_to_string(&sys).unwrap();
+    std::fs::write(&sys, text.replace(r#"["g.z"]"#, r#"["g.z"], "every": 2"#)).unwrap();
+    let (ok, _, err) = cosim(&[OsStr::new("run"), OsStr::new("-q"), sys.as_os_str()]);
+    assert!(ok, "{err}");
+    let times: Vec<f64> = csv_rows(&csv).iter().map(|r| r.0).collect();
+    assert_eq!(times, [0.0, 0.2, 0.4, 0.5]);
+    // Ending within the step from 0.4 s: the state at 0.45 s is off the step grid, so the run
+    // ends at 0.4 s, its last complete step.
+    let (ok, _, err) = run(r#""u": 3, "end_at": 0.45"#);
+    assert!(ok, "{err}");
+    assert!(
+        err.contains("note: g ended the simulation at t = 0.45 s (fmi2Terminated)")
+            && err.contains("the last row is at t = 0.4 s"),
+        "{err}"
+    );
+    let rows = csv_rows(&csv);
+    assert_eq!(rows.len(), 5, "{rows:?}");
+    assert!((rows[4].0 - 0.4).abs() < 1e-12 && (rows[4].1 - 1.2).abs() < 1e-12);
+    // A Discard that does not end the simulation stays an error.
+    let (ok, _, err) = run(r#""u": 3, "discard_at": 0.5"#);
+    assert!(!ok);
+    assert!(
+        err.contains("g: fmi2DoStep returned fmi2Discard at t = 0.4 s"),
+        "{err}"
+    );
+    assert_eq!(csv_rows(&csv).len(), 5);
+}
+
+/// Without fmi2GetBooleanStatus an FMU cannot say it ended the simulation: its Discard is an
+/// error as before.
+#[test]
+fn a_discard_without_the_status_functions_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let so = std::fs::read(gain_so_with(dir.path(), &["-DGAIN_NO_STATUS"])).unwrap();
+    let fmu = dir.path().join("gain.fmu");
+    write_fmu(
+        &fmu,
+        &[
+            ("modelDescription.xml", ending_xml().into_bytes()),
+            ("binaries/linux64/gain.so", so),
+        ],
+    );
+    let sys = one_gain_system(dir.path(), &fmu, r#""u": 3, "end_at": 0.5"#, 0.1);
+    let (ok, _, err) = cosim(&[OsStr::new("run"), OsStr::new("-q"), sys.as_os_str()]);
+    assert!(!ok);
+    assert!(
+        err.contains("g: fmi2DoStep returned fmi2Discard at t = 0.4 s"),
+        "{err}"
+    );
+}

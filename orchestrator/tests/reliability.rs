@@ -609,3 +609,75 @@ fn aitken_converges_in_the_parallel_scheme() {
     let (code, _, e) = cosim(&["run", "-q", s(&sys)]);
     assert_eq!(code, 0, "{e}");
 }
+
+/// SIGTERM and SIGINT stop a run at a step boundary: exit status 128 + N, every row recorded so
+/// far complete under the final name, the sidecar naming the signal and the time, and nothing
+/// left behind (no `.part`, no lock, no unpacked FMU in the run's TMPDIR).
+#[test]
+fn a_signal_stops_the_run_at_a_step_boundary_with_its_rows_kept() {
+    for (sig, code) in [(libc::SIGTERM, 143), (libc::SIGINT, 130)] {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let tmp = d.join("tmp");
+        std::fs::create_dir(&tmp).unwrap();
+        let out = d.join("r.csv");
+        let sys = two_mass(
+            d,
+            "long.json",
+            r#"{"algorithm": "jacobi", "step": 1e-5, "stop": 400, "threads": 1}"#,
+            r#""unused.csv""#,
+        );
+        let child = Command::new(env!("CARGO_BIN_EXE_cosim"))
+            .args(["run", "-q", s(&sys), "-o", s(&out)])
+            .env("TMPDIR", &tmp)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Rows on disk (the CSV is flushed once a second) prove that the run is stepping.
+        wait_for("rows in the temporary CSV", || {
+            listing(d).iter().any(|n| {
+                n.ends_with(".part")
+                    && std::fs::read_to_string(d.join(n)).is_ok_and(|t| t.lines().count() > 100)
+            })
+        });
+        assert!(!listing(&tmp).is_empty(), "the FMU is unpacked in TMPDIR");
+        // SAFETY: kill(2) on the pid of a child this test owns.
+        assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(code), "{err}");
+        assert!(
+            err.contains(&format!("interrupted by signal {sig} at t = ")),
+            "{err}"
+        );
+        let text = std::fs::read_to_string(&out).unwrap();
+        assert!(text.ends_with('\n'), "the last row is complete");
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], "time,A.x,B.x");
+        let mut last = -1.0;
+        for line in &lines[1..] {
+            let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+            assert_eq!(v.len(), 3, "{line}");
+            assert!(v[0] > last, "{line}");
+            last = v[0];
+        }
+        let side: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("r.csv.json")).unwrap()).unwrap();
+        let error = side["error"].as_str().unwrap();
+        // The sidecar's time is the last row's.
+        assert!(
+            error.contains(&format!(
+                "interrupted by signal {sig} at t = {} s",
+                cosim::fmu::time_label(last)
+            )),
+            "{error} (last row at {last})"
+        );
+        assert_eq!(side["rows"], lines.len() as u64 - 1);
+        assert_eq!(
+            listing(d),
+            ["long.json", "osc.fmu", "r.csv", "r.csv.json", "tmp"]
+        );
+        assert!(listing(&tmp).is_empty(), "{:?}", listing(&tmp));
+    }
+}

@@ -81,6 +81,11 @@ fn example_systems_parse() {
         let p = e.unwrap().path();
         if p.extension().is_some_and(|x| x == "json") {
             let text = std::fs::read_to_string(&p).unwrap();
+            // sweep.json is a sweep of these systems (docs/sweeps.md), not a system.
+            if p.file_name().is_some_and(|f| f == "sweep.json") {
+                cosim::sweep::spec::parse(&p, &text).unwrap();
+                continue;
+            }
             cosim::system::parse(&p, &text).unwrap();
             n += 1;
         }

@@ -156,7 +156,10 @@ def test_pythonfmu_fmu_coupled_with_the_oscillator_equals_fmpy(tmp_path):
 def test_example_systems_follow_the_json_schema():
     jsonschema = pytest.importorskip("jsonschema")
     schema = json.loads((ROOT / "docs" / "system.schema.json").read_text())
-    examples = sorted((ROOT / "examples" / "two_mass").glob("*.json"))
+    # sweep.json there is a sweep of these systems (docs/sweeps.md), not a system.
+    examples = sorted(
+        p for p in (ROOT / "examples" / "two_mass").glob("*.json") if p.name != "sweep.json"
+    )
     assert len(examples) >= 3
     for p in examples:
         jsonschema.validate(json.loads(p.read_text()), schema)

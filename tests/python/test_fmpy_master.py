@@ -2,7 +2,7 @@
 system of examples/high_pier_8ms_80kmh.json (8 m/s wind, 80 km/h, irregular track) for 0.5 s and
 must reproduce cosim's Gauss–Seidel run to 1e-10 relative, column by column.
 
-The Python master re-implements cosim's semantics (orchestrator/src/master.rs) independently:
+The Python master re-implements cosim's semantics (orchestrator/src/master/) independently:
 - instances in alphabetical order; one stacked coupling vector, one entry per connection (the
   connections fully expanded, read from cosim's sidecar and checked against an expansion of the
   JSON patterns done here);

@@ -1,0 +1,96 @@
+//! Process isolation (`master.isolation = "process"`, docs/cosim.md §4.1): each FMU instance
+//! runs in a child process `cosim-host` (src/bin/cosim-host.rs) and the master drives it through
+//! a [`Slave`](crate::master::Slave) that speaks a small pipe protocol ([`protocol`]). A
+//! segfault, abort() or endless loop in the FMU then ends or stalls the child, not the master:
+//! the call that was running becomes an error, and `master.call_timeout` bounds how long a call
+//! may take before its child is killed.
+
+mod client;
+pub mod protocol;
+pub mod server;
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Result, bail};
+use serde::{Deserialize, Serialize};
+
+pub use client::Isolated;
+
+use crate::master::Master;
+use crate::system::System;
+
+/// Where the FMUs run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Isolation {
+    /// In the master's process (fastest; a crashing FMU ends the run without its sidecar).
+    #[default]
+    None,
+    /// Each instance in its own `cosim-host` process.
+    Process,
+}
+
+/// The `cosim-host` program: `$COSIM_HOST` if set, else the one beside the running executable
+/// (or beside its folder, for test binaries in target/*/deps).
+pub fn host_executable() -> Result<PathBuf> {
+    if let Some(p) = std::env::var_os("COSIM_HOST") {
+        return Ok(p.into());
+    }
+    let exe = std::env::current_exe()?;
+    let mut dir = exe.parent();
+    for _ in 0..2 {
+        if let Some(d) = dir {
+            let candidate = d.join("cosim-host");
+            if candidate.is_file() {
+                return Ok(candidate);
+            }
+            dir = d.parent();
+        }
+    }
+    bail!(
+        "master.isolation = \"process\" needs the cosim-host program beside {} (build it with \
+         `cargo build --release -p cosim`, or set COSIM_HOST)",
+        exe.display()
+    )
+}
+
+/// `master.call_timeout` checked: positive and finite, and only with process isolation (a call
+/// inside the master's own process cannot be abandoned).
+pub fn call_timeout(system: &System) -> Result<Option<Duration>> {
+    let m = &system.spec.master;
+    let Some(t) = m.call_timeout else {
+        return Ok(None);
+    };
+    if !(t.is_finite() && t > 0.0) {
+        bail!(
+            "{}: master.call_timeout: must be a positive number of seconds, got {t}",
+            system.file.display()
+        );
+    }
+    if m.isolation.unwrap_or_default() != Isolation::Process {
+        bail!(
+            "{}: master.call_timeout: needs master.isolation = \"process\" (a call in the \
+             master's own process cannot be abandoned)",
+            system.file.display()
+        );
+    }
+    Ok(Some(Duration::from_secs_f64(t)))
+}
+
+/// Instantiates `system` as [`System::instantiate`] does, each instance in its own `cosim-host`
+/// process when `master.isolation` is `"process"`.
+pub fn instantiate(system: &System) -> Result<Master> {
+    let timeout = call_timeout(system)?;
+    if system.spec.master.isolation.unwrap_or_default() == Isolation::None {
+        return system.instantiate();
+    }
+    let exe = host_executable()?;
+    system.instantiate_with(|name, fmu, parameters| {
+        let mut host = Isolated::spawn(&exe, name, fmu, timeout)?;
+        for p in parameters {
+            host.set_parameter(p)?;
+        }
+        Ok(Some(Box::new(host)))
+    })
+}

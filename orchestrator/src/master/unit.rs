@@ -1,0 +1,238 @@
+//! One unit as the master drives it: its connected inputs and read outputs by type, and the
+//! one place where an input's value and derivative for a step are decided.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{Result, bail};
+
+use super::{Kind, Slave, Terminated};
+
+/// Positions of the non-Real entries of a unit's inputs or outputs, by type, with their value
+/// references (`None` in [`Unit`] when all are Real: the common case takes one call).
+#[derive(Default)]
+pub(super) struct Split {
+    real: Vec<usize>,
+    real_vr: Vec<u32>,
+    int: Vec<usize>,
+    int_vr: Vec<u32>,
+    boolean: Vec<usize>,
+    bool_vr: Vec<u32>,
+}
+
+impl Split {
+    fn of(kinds: &[Kind], vrs: &[u32]) -> Option<Split> {
+        if kinds.iter().all(|&k| k == Kind::Real) {
+            return None;
+        }
+        let mut s = Split::default();
+        for (i, (&k, &vr)) in kinds.iter().zip(vrs).enumerate() {
+            let (pos, v) = match k {
+                Kind::Real => (&mut s.real, &mut s.real_vr),
+                Kind::Integer => (&mut s.int, &mut s.int_vr),
+                Kind::Boolean => (&mut s.boolean, &mut s.bool_vr),
+            };
+            pos.push(i);
+            v.push(vr);
+        }
+        Some(s)
+    }
+}
+
+pub(super) struct Unit {
+    pub(super) slave: Box<dyn Slave>,
+    pub(super) linear: bool,
+    pub(super) in_vr: Vec<u32>,
+    pub(super) in_kind: Vec<Kind>,
+    pub(super) in_split: Option<Split>,
+    /// Per input: interpolated (Real input of a unit with linear inputs).
+    pub(super) interp: Vec<bool>,
+    pub(super) in_conn: Vec<usize>,
+    pub(super) in_val: Vec<f64>,
+    pub(super) in_der: Vec<f64>,
+    pub(super) out_vr: Vec<u32>,
+    pub(super) out_kind: Vec<Kind>,
+    pub(super) out_split: Option<Split>,
+    pub(super) out_name: Vec<String>,
+    pub(super) out_val: Vec<f64>,
+    pub(super) stepped: bool,
+    /// Set when the unit ended the simulation at the end of its step ([`Unit::advance`]).
+    pub(super) ended: Option<Terminated>,
+    /// Wall time in setting inputs and reading outputs (instrumentation).
+    pub(super) exchange_time: Duration,
+}
+
+impl Unit {
+    pub(super) fn new(slave: Box<dyn Slave>) -> Unit {
+        Unit {
+            slave,
+            linear: false,
+            in_vr: vec![],
+            in_kind: vec![],
+            in_split: None,
+            interp: vec![],
+            in_conn: vec![],
+            in_val: vec![],
+            in_der: vec![],
+            out_vr: vec![],
+            out_kind: vec![],
+            out_split: None,
+            out_name: vec![],
+            out_val: vec![],
+            stepped: false,
+            ended: None,
+            exchange_time: Duration::ZERO,
+        }
+    }
+
+    pub(super) fn out_pos(&mut self, vr: u32, name: &str, kind: Kind) -> Result<usize> {
+        if let Some(p) = self.out_vr.iter().position(|&v| v == vr) {
+            if self.out_kind[p] != kind {
+                bail!(
+                    "{}.{name} is read as {:?} and as {kind:?}",
+                    self.slave.name(),
+                    self.out_kind[p]
+                );
+            }
+            Ok(p)
+        } else {
+            self.out_vr.push(vr);
+            self.out_kind.push(kind);
+            self.out_name.push(name.to_string());
+            self.out_val.push(0.0);
+            Ok(self.out_vr.len() - 1)
+        }
+    }
+
+    /// Groups the inputs and outputs by type once the connections and records are known.
+    pub(super) fn finish(&mut self) {
+        self.in_split = Split::of(&self.in_kind, &self.in_vr);
+        self.out_split = Split::of(&self.out_kind, &self.out_vr);
+        self.interp = self
+            .in_kind
+            .iter()
+            .map(|&k| self.linear && k == Kind::Real)
+            .collect();
+    }
+
+    pub(super) fn read_outputs(&mut self, t: f64) -> Result<()> {
+        if self.out_vr.is_empty() {
+            return Ok(());
+        }
+        match &self.out_split {
+            None => self.slave.get_real(&self.out_vr, &mut self.out_val)?,
+            Some(s) => {
+                if !s.real.is_empty() {
+                    let mut r = vec![0.0; s.real.len()];
+                    self.slave.get_real(&s.real_vr, &mut r)?;
+                    for (&p, v) in s.real.iter().zip(r) {
+                        self.out_val[p] = v;
+                    }
+                }
+                if !s.int.is_empty() {
+                    let mut r = vec![0; s.int.len()];
+                    self.slave.get_integer(&s.int_vr, &mut r)?;
+                    for (&p, v) in s.int.iter().zip(r) {
+                        self.out_val[p] = v as f64;
+                    }
+                }
+                if !s.boolean.is_empty() {
+                    let mut r = vec![false; s.boolean.len()];
+                    self.slave.get_boolean(&s.bool_vr, &mut r)?;
+                    for (&p, v) in s.boolean.iter().zip(r) {
+                        self.out_val[p] = if v { 1.0 } else { 0.0 };
+                    }
+                }
+            }
+        }
+        for (v, name) in self.out_val.iter().zip(&self.out_name) {
+            if !v.is_finite() {
+                let mut msg = format!("{}: output {name} is {v} at t = {t} s", self.slave.name());
+                for l in self.slave.recent_log() {
+                    msg.push_str(&format!("\n    {l}"));
+                }
+                bail!(msg);
+            }
+        }
+        Ok(())
+    }
+
+    fn write_inputs(&mut self) -> Result<()> {
+        if self.in_vr.is_empty() {
+            return Ok(());
+        }
+        self.write_values()?;
+        if self.linear {
+            match &self.in_split {
+                None => self
+                    .slave
+                    .set_real_input_derivatives(&self.in_vr, &self.in_der)?,
+                Some(s) if !s.real.is_empty() => {
+                    let d: Vec<f64> = s.real.iter().map(|&p| self.in_der[p]).collect();
+                    self.slave.set_real_input_derivatives(&s.real_vr, &d)?
+                }
+                Some(_) => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Sets the input values (Integer inputs rounded, Boolean ones true unless 0).
+    pub(super) fn write_values(&mut self) -> Result<()> {
+        match &self.in_split {
+            None => self.slave.set_real(&self.in_vr, &self.in_val),
+            Some(s) => {
+                if !s.real.is_empty() {
+                    let v: Vec<f64> = s.real.iter().map(|&p| self.in_val[p]).collect();
+                    self.slave.set_real(&s.real_vr, &v)?;
+                }
+                if !s.int.is_empty() {
+                    let v: Vec<i32> = s
+                        .int
+                        .iter()
+                        .map(|&p| self.in_val[p].round() as i32)
+                        .collect();
+                    self.slave.set_integer(&s.int_vr, &v)?;
+                }
+                if !s.boolean.is_empty() {
+                    let v: Vec<bool> = s.boolean.iter().map(|&p| self.in_val[p] != 0.0).collect();
+                    self.slave.set_boolean(&s.bool_vr, &v)?;
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// Input `j` for the coming step, the one rule every scheme and the initial coupling use:
+    /// an interpolated input starts at `at_start` and changes by `change` over the step of h
+    /// seconds; any other input holds `held`.
+    pub(super) fn set_input(&mut self, j: usize, at_start: f64, change: f64, held: f64, h: f64) {
+        if self.interp[j] {
+            self.in_val[j] = at_start;
+            self.in_der[j] = change / h;
+        } else {
+            self.in_val[j] = held;
+            self.in_der[j] = 0.0;
+        }
+    }
+
+    /// Inputs (already in in_val/in_der) → step → outputs.
+    pub(super) fn advance(&mut self, t: f64, h: f64) -> Result<()> {
+        let t0 = Instant::now();
+        self.write_inputs()?;
+        let t1 = Instant::now();
+        if let Err(e) = self.slave.do_step(t, h) {
+            let end = e.downcast::<Terminated>()?;
+            // Ended at the step's end (to 1e-6 h, finer than the time grid resolves:
+            // Settings::validate): the step is complete and its outputs are read as any
+            // other's. Ended within it: the state is off the grid, so the run ends at t.
+            if end.time < t + h - 1e-6 * h {
+                return Err(end.into());
+            }
+            self.ended = Some(end);
+        }
+        let t2 = Instant::now();
+        let r = self.read_outputs(t + h);
+        self.exchange_time += (t1 - t0) + t2.elapsed();
+        r
+    }
+}
