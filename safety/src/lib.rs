@@ -11,6 +11,7 @@
 #![warn(missing_docs)]
 
 pub mod accel_study;
+pub mod commands;
 pub mod critical;
 pub mod filter;
 pub mod indices;

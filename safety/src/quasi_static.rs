@@ -8,9 +8,16 @@
 //! with a clearance and a cubic law, primary springs at ±b₁ at axle height), gravity at the
 //! displaced mass centres and the springs' preloads at their displaced points (the "lean" that
 //! makes a real car unload its windward wheels 1.0–1.5 times as much as a rigid one), solved
-//! by Newton's method for the 10 unknowns (car body y, z, roll, yaw; each frame y, z, roll).
-//! The wheelsets stay centred: their contact points are at ±b₀ from the track centreline at
-//! rail level, and each wheelset's loads follow from its own moment balance about that line.
+//! by Newton's method for the 12 unknowns (car body and each frame: y, z, roll, yaw).
+//! By default the wheelsets stay centred: their contact points are at ±b₀ from the track
+//! centreline at rail level, and each wheelset's loads follow from its own moment balance about
+//! that line. Where the wheelsets' positions on the rails are known (measured in a coupled run,
+//! [`Wheelsets`]), [`CarData::solve_on`] takes them instead: each wheelset's lateral shift and
+//! roll move its axle boxes (and so the primary springs' deflections and lines of action) and
+//! its weight, and its contact points sit where the profiles put them. A centred wheelset
+//! carries its load at ±b₀; one pressed 5 mm to leeward by the side force carries its share of
+//! the car's weight (about 114 kN) 5 mm off the line between its contact points, which is 570
+//! N·m per wheelset: 5 % of the aerodynamic rolling moment a wheelset takes at 10 m/s.
 //!
 //! Axes as everywhere: x along the track, z up, y to the left; the wind blows towards +y, so
 //! the left (L, +y) wheels are the leeward ones.
@@ -76,6 +83,23 @@ pub struct Load {
     pub mz: f64,
 }
 
+/// Where the wheelsets sit on the rails (all zero: centred). Kinematics only; the balance
+/// still finds every force.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Wheelsets {
+    /// Lateral displacement of each wheelset's centre from the track centreline, m (+y).
+    pub y: [f64; 4],
+    /// Roll of each wheelset about +x, rad (positive lifts wheel L).
+    pub roll: [f64; 4],
+    /// Yaw of each wheelset about +z, rad: with the frame's own yaw it decides how a bogie's
+    /// side force splits between its leading and trailing wheelsets.
+    pub yaw: [f64; 4],
+    /// Lateral shift of each contact point from its position on the centred wheelset, m (+y),
+    /// [wheelset][L, R]: the contact's movement across the rail head plus the rail's own
+    /// lateral displacement.
+    pub contact: [[f64; 2]; 4],
+}
+
 /// The balance's result.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct QuasiStatic {
@@ -106,22 +130,23 @@ pub struct QuasiStatic {
     pub residual: f64,
 }
 
-// Unknowns: car body y, z, roll, yaw; frame b: y, z, roll.
-const NX: usize = 10;
+// Unknowns: car body y, z, roll, yaw; frame b: y, z, roll, yaw.
+const NX: usize = 12;
 const CAR: usize = 0;
 fn frame(b: usize) -> usize {
-    4 + 3 * b
+    4 + 4 * b
 }
 
-/// A body's translation and rotation (x, y, z) from the unknowns; the wheelsets' are zero.
-fn motion(x: &[f64], body: Body) -> ([f64; 3], [f64; 3]) {
+/// A body's translation and rotation (x, y, z) from the unknowns, the wheelsets' from their
+/// given positions.
+fn motion(x: &[f64], body: Body, ws: &Wheelsets) -> ([f64; 3], [f64; 3]) {
     match body {
         Body::Car => ([0.0, x[CAR], x[CAR + 1]], [x[CAR + 2], 0.0, x[CAR + 3]]),
         Body::Frame(b) => {
             let i = frame(b);
-            ([0.0, x[i], x[i + 1]], [x[i + 2], 0.0, 0.0])
+            ([0.0, x[i], x[i + 1]], [x[i + 2], 0.0, x[i + 3]])
         }
-        Body::Ground => ([0.0; 3], [0.0; 3]),
+        Body::Wheelset(k) => ([0.0, ws.y[k], 0.0], [ws.roll[k], 0.0, ws.yaw[k]]),
     }
 }
 
@@ -129,8 +154,8 @@ fn motion(x: &[f64], body: Body) -> ([f64; 3], [f64; 3]) {
 enum Body {
     Car,
     Frame(usize),
-    /// A wheelset held by the rails.
-    Ground,
+    /// A wheelset held by the rails, where [`Wheelsets`] puts it.
+    Wheelset(usize),
 }
 
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -153,16 +178,24 @@ struct Spring {
     kr: [f64; 3],
     /// Force on `a` at zero deflection, N.
     f0: [f64; 3],
-    /// Wheelset index for primary springs (their force on the axle box is a wheel load).
-    wheelset: Option<usize>,
 }
 
 impl CarData {
-    fn centre(&self, body: Body, ground: [f64; 3]) -> [f64; 3] {
+    /// x of wheelset k's centre (1 leading).
+    fn x_wheelset(&self, k: usize) -> f64 {
+        let xb = if k / 2 == 0 { self.l_c } else { -self.l_c };
+        xb + if k.is_multiple_of(2) {
+            self.l_w
+        } else {
+            -self.l_w
+        }
+    }
+
+    fn centre(&self, body: Body) -> [f64; 3] {
         match body {
             Body::Car => [0.0, 0.0, self.h_c],
             Body::Frame(b) => [if b == 0 { self.l_c } else { -self.l_c }, 0.0, self.h_f],
-            Body::Ground => ground,
+            Body::Wheelset(k) => [self.x_wheelset(k), 0.0, self.r0],
         }
     }
 
@@ -178,7 +211,6 @@ impl CarData {
                     k: self.k_s,
                     kr: [0.0; 3],
                     f0: [0.0, 0.0, self.m_c * G / 4.0],
-                    wheelset: None,
                 });
             }
             v.push(Spring {
@@ -188,22 +220,18 @@ impl CarData {
                 k: [0.0; 3],
                 kr: [self.k_arb, 0.0, 0.0],
                 f0: [0.0; 3],
-                wheelset: None,
             });
         }
         let f_pri = (self.m_c / 8.0 + self.m_f / 4.0) * G;
         for k in 0..4 {
-            let b = k / 2;
-            let xw = xs[b] + if k % 2 == 0 { self.l_w } else { -self.l_w };
             for sy in [1.0, -1.0] {
                 v.push(Spring {
-                    a: Body::Frame(b),
-                    b: Body::Ground,
-                    p: [xw, sy * self.b1, self.r0],
+                    a: Body::Frame(k / 2),
+                    b: Body::Wheelset(k),
+                    p: [self.x_wheelset(k), sy * self.b1, self.r0],
                     k: self.k_p,
                     kr: [0.0; 3],
                     f0: [0.0, 0.0, f_pri],
-                    wheelset: Some(k),
                 });
             }
         }
@@ -212,16 +240,16 @@ impl CarData {
 
     /// Residual forces on the unknowns' bodies, and the forces each primary spring puts on
     /// its wheelset (force, point of application).
-    fn residual(&self, x: &[f64], load: &Load) -> (Vec<f64>, Vec<OnWheelset>) {
+    fn residual(&self, x: &[f64], load: &Load, ws: &Wheelsets) -> (Vec<f64>, Vec<OnWheelset>) {
         let mut r = vec![0.0; NX];
         let mut on_wheelsets = Vec::new();
         // Generalized force of a force f at point `at` plus moment m on a body.
         let add = |r: &mut Vec<f64>, body: Body, f: [f64; 3], at: [f64; 3], m: [f64; 3]| {
-            if body == Body::Ground {
+            if let Body::Wheelset(_) = body {
                 return;
             }
-            let (u, _) = motion(x, body);
-            let c = self.centre(body, [0.0; 3]);
+            let (u, _) = motion(x, body, ws);
+            let c = self.centre(body);
             let g = [c[0] + u[0], c[1] + u[1], c[2] + u[2]];
             let mm = cross([at[0] - g[0], at[1] - g[1], at[2] - g[2]], f);
             match body {
@@ -236,21 +264,22 @@ impl CarData {
                     r[i] += f[1];
                     r[i + 1] += f[2];
                     r[i + 2] += mm[0] + m[0];
+                    r[i + 3] += mm[2] + m[2];
                 }
-                Body::Ground => {}
+                Body::Wheelset(_) => {}
             }
         };
         let point = |body: Body, p: [f64; 3]| {
-            let (u, th) = motion(x, body);
-            let c = self.centre(body, p);
+            let (u, th) = motion(x, body, ws);
+            let c = self.centre(body);
             let d = cross(th, [p[0] - c[0], p[1] - c[1], p[2] - c[2]]);
             [u[0] + d[0], u[1] + d[1], u[2] + d[2]]
         };
         for s in self.springs() {
             let ua = point(s.a, s.p);
             let ub = point(s.b, s.p);
-            let (_, ra) = motion(x, s.a);
-            let (_, rb) = motion(x, s.b);
+            let (_, ra) = motion(x, s.a, ws);
+            let (_, rb) = motion(x, s.b, ws);
             let mut f = s.f0;
             let mut m = [0.0; 3];
             for j in 0..3 {
@@ -270,7 +299,7 @@ impl CarData {
                 at,
                 [-m[0], -m[1], -m[2]],
             );
-            if let Some(k) = s.wheelset {
+            if let Body::Wheelset(k) = s.b {
                 on_wheelsets.push((k, [-f[0], -f[1], -f[2]], at));
             }
         }
@@ -298,7 +327,7 @@ impl CarData {
         for b in 0..2 {
             r[frame(b) + 1] -= self.m_f * G;
         }
-        let (uc, _) = motion(x, Body::Car);
+        let (uc, _) = motion(x, Body::Car, ws);
         let gc = [uc[0], uc[1], self.h_c + uc[2]];
         add(
             &mut r,
@@ -310,11 +339,11 @@ impl CarData {
         (r, on_wheelsets)
     }
 
-    fn solve_x(&self, load: &Load) -> Result<(Vec<f64>, usize, f64), String> {
+    fn solve_x(&self, load: &Load, ws: &Wheelsets) -> Result<(Vec<f64>, usize, f64), String> {
         let mut x = vec![0.0; NX];
         let scale = self.m_c * G;
         for it in 0..100 {
-            let (r, _) = self.residual(&x, load);
+            let (r, _) = self.residual(&x, load, ws);
             let norm = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             if norm < 1e-9 * scale {
                 return Ok((x, it, norm));
@@ -328,8 +357,8 @@ impl CarData {
                 let mut xm = x.clone();
                 xp[j] += h;
                 xm[j] -= h;
-                let (rp, _) = self.residual(&xp, load);
-                let (rm, _) = self.residual(&xm, load);
+                let (rp, _) = self.residual(&xp, load, ws);
+                let (rm, _) = self.residual(&xm, load, ws);
                 for i in 0..NX {
                     jac[(i, j)] = (rp[i] - rm[i]) / (2.0 * h);
                 }
@@ -346,32 +375,43 @@ impl CarData {
     }
 
     /// Wheel loads [wheelset][L, R] and lateral forces per wheelset on the rails at state x.
-    fn wheel_loads(&self, x: &[f64], load: &Load) -> ([[f64; 2]; 4], [f64; 4]) {
-        let (_, on) = self.residual(x, load);
+    fn wheel_loads(&self, x: &[f64], load: &Load, ws: &Wheelsets) -> ([[f64; 2]; 4], [f64; 4]) {
+        let (_, on) = self.residual(x, load, ws);
         let mut p = [[0.0; 2]; 4];
         let mut q = [0.0; 4];
         for k in 0..4 {
-            // The wheelset's balance about the track centreline at rail level, with its
-            // contact points at ±b₀: vertical sum and moment give both wheel loads.
-            let (mut fz, mut mx, mut fy) = (self.m_w * G, 0.0, 0.0);
+            // The wheelset's balance about the track centreline at rail level, its weight at
+            // its displaced centre, its contact points at y_L = b₀ + s_L and y_R = −b₀ + s_R:
+            // vertical sum and moment give both wheel loads (the lateral contact forces act
+            // at rail level and have no arm).
+            let (mut fz, mut mx, mut fy) = (self.m_w * G, -ws.y[k] * self.m_w * G, 0.0);
             for (_, f, at) in on.iter().filter(|(w, _, _)| *w == k) {
                 fz -= f[2];
                 fy += f[1];
                 mx += at[1] * f[2] - at[2] * f[1];
             }
-            // P_L + P_R = fz (pressing down); b₀ (P_L − P_R) = −mx.
-            p[k] = [0.5 * (fz - mx / self.b0), 0.5 * (fz + mx / self.b0)];
+            // P_L + P_R = fz (pressing down); P_L y_L + P_R y_R = −mx.
+            let (y_l, y_r) = (self.b0 + ws.contact[k][0], -self.b0 + ws.contact[k][1]);
+            let p_l = (-mx - fz * y_r) / (y_l - y_r);
+            p[k] = [p_l, fz - p_l];
             q[k] = fy;
         }
         (p, q)
     }
 
-    /// The balance under `load`.
+    /// The balance under `load`, every wheelset centred.
     pub fn solve(&self, load: &Load) -> Result<QuasiStatic, String> {
-        let (x0, _, _) = self.solve_x(&Load::default())?;
-        let (p_static, _) = self.wheel_loads(&x0, &Load::default());
-        let (x, iterations, residual) = self.solve_x(load)?;
-        let (p, q) = self.wheel_loads(&x, load);
+        self.solve_on(load, &Wheelsets::default())
+    }
+
+    /// The balance under `load` with the wheelsets where `ws` puts them (the static reference
+    /// P̄ of ΔP/P̄ is still that of the centred car with no load).
+    pub fn solve_on(&self, load: &Load, ws: &Wheelsets) -> Result<QuasiStatic, String> {
+        let centred = Wheelsets::default();
+        let (x0, _, _) = self.solve_x(&Load::default(), &centred)?;
+        let (p_static, _) = self.wheel_loads(&x0, &Load::default(), &centred);
+        let (x, iterations, residual) = self.solve_x(load, ws)?;
+        let (p, q) = self.wheel_loads(&x, load, ws);
         let mut offload = f64::NEG_INFINITY;
         for k in 0..4 {
             let mean = 0.5 * (p_static[k][0] + p_static[k][1]);
@@ -466,7 +506,6 @@ pub fn steady_load(
     spec: &cosim::system::SystemFile,
     wind: &str,
     speed: f64,
-    scratch: &std::path::Path,
 ) -> anyhow::Result<Load> {
     use anyhow::Context;
     use cosim::system::{Overrides, ParamValue, System};
@@ -489,10 +528,8 @@ pub fn steady_load(
     w.parameters
         .insert("car.v".into(), ParamValue::Number(speed));
     one.connections.clear();
-    let out = scratch.join("steady_load.csv");
     one.output = Some(
         serde_json::from_value(serde_json::json!({
-            "path": out.display().to_string(),
             "variables": [format!("{wind}.car.Fy"), format!("{wind}.car.Fz"),
                           format!("{wind}.car.Mx"), format!("{wind}.car.Mz")]
         }))
@@ -508,18 +545,20 @@ pub fn steady_load(
         &Overrides {
             stop: Some(1e-3),
             step: Some(1e-3),
-            output: Some(out.clone()),
+            output: None,
             preload: vec![],
             quiet_fmu_log: true,
         },
     )?;
-    cosim::run::run(&system, false)?;
-    let t = crate::results::Table::read(&out).map_err(|e| anyhow::anyhow!(e))?;
+    // The first row in memory: no file is written.
+    let mut series = cosim::observe::Series::new();
+    cosim::run::run_observed(&system, false, &mut [&mut series])?;
+    let t = crate::results::Table::from_series(&series);
     let first = |q: &str| -> anyhow::Result<f64> {
         let name = format!("{wind}.car.{q}");
         t.col(&name)
             .and_then(|c| c.first().copied())
-            .ok_or_else(|| anyhow::anyhow!("{}: no column {name}", out.display()))
+            .ok_or_else(|| anyhow::anyhow!("the wind run recorded no {name}"))
     };
     Ok(Load {
         fy: first("Fy")?,
@@ -570,6 +609,68 @@ mod tests {
         assert!(r.offload.abs() < 1e-12 && r.overturning.abs() < 1e-12);
     }
 
+    /// Wheelsets and contact points all shifted by the same δ with no load: the car on them is
+    /// a rigid translation, so the balance must put car body and frames at δ and give the
+    /// centred loads exactly.
+    #[test]
+    fn a_rigid_lateral_translation_changes_no_wheel_load() {
+        let c = b_type();
+        let d = 4e-3;
+        let ws = Wheelsets {
+            y: [d; 4],
+            roll: [0.0; 4],
+            yaw: [0.0; 4],
+            contact: [[d; 2]; 4],
+        };
+        let r = c.solve_on(&Load::default(), &ws).unwrap();
+        for k in 0..4 {
+            for s in 0..2 {
+                assert!(
+                    (r.p[k][s] - r.p_static[k][s]).abs() < 1e-6 * r.p_static[k][s],
+                    "{k} {s}: {} vs {}",
+                    r.p[k][s],
+                    r.p_static[k][s]
+                );
+            }
+        }
+        assert!((r.body_y - d).abs() < 1e-9, "{}", r.body_y);
+    }
+
+    /// With shifted and rolled wheelsets the whole car still balances its moment about the
+    /// track centreline at rail level, the contact points where they are:
+    /// Σ (P_L y_L + P_R y_R) = F_y (h_c + z_c) − M_x − y_c F_z + g Σ m y (wheelsets included).
+    #[test]
+    fn shifted_wheelsets_keep_the_whole_car_moment_balance() {
+        let c = b_type();
+        let load = Load {
+            fy: 30e3,
+            fz: 5e3,
+            mx: 4e3,
+            mz: 20e3,
+        };
+        let ws = Wheelsets {
+            y: [2e-3, 6e-3, 1e-3, 5e-3],
+            roll: [1e-4, -2e-4, 0.0, 3e-4],
+            yaw: [2e-4, -1e-4, 3e-4, 0.0],
+            contact: [[1e-3, -2e-3], [-8e-3, 3e-3], [0.0, 1e-3], [-6e-3, 2e-3]],
+        };
+        let r = c.solve_on(&load, &ws).unwrap();
+        let x = c.solve_x(&load, &ws).unwrap().0;
+        let (yc, yf) = (x[CAR], [x[frame(0)], x[frame(1)]]);
+        let lean = G * (c.m_c * yc + c.m_f * (yf[0] + yf[1]) + c.m_w * ws.y.iter().sum::<f64>());
+        let moment: f64 = (0..4)
+            .map(|k| r.p[k][0] * (c.b0 + ws.contact[k][0]) + r.p[k][1] * (-c.b0 + ws.contact[k][1]))
+            .sum();
+        let expect = load.fy * (c.h_c + x[CAR + 1]) - load.mx - yc * load.fz + lean;
+        assert!(
+            (moment - expect).abs() < 1e-6 * expect,
+            "{moment} vs {expect}"
+        );
+        // And the shifted wheelsets change the loads (else the test above proves nothing).
+        let centred = c.solve(&load).unwrap();
+        assert!((r.p[1][1] - centred.p[1][1]).abs() > 100.0);
+    }
+
     /// The whole car's moment balance about the track centreline at rail level, which holds
     /// whatever the suspension does: Σ b₀ (P_L − P_R) = F_y h_c + M_x + Σ m g y (the lean), and
     /// ΣP = W − F_z, ΣQ = F_y.
@@ -588,7 +689,7 @@ mod tests {
         assert!((sum_p - (w - load.fz)).abs() < 1e-6 * w, "{sum_p}");
         let sum_q: f64 = r.q.iter().sum();
         assert!((sum_q - load.fy).abs() < 1e-6 * load.fy, "{sum_q}");
-        let x = c.solve_x(&load).unwrap().0;
+        let x = c.solve_x(&load, &Wheelsets::default()).unwrap().0;
         let (yc, yf) = (x[CAR], [x[frame(0)], x[frame(1)]]);
         let lean = c.m_c * G * yc + c.m_f * G * (yf[0] + yf[1]);
         let moment: f64 = r.p.iter().map(|p| c.b0 * (p[0] - p[1])).sum();

@@ -1,5 +1,5 @@
-//! Reading a run's CSV (`time,<instance>.<variable>,…`, as `cosim run` writes it) and picking
-//! the signals of the indices by their docs/ports.md port names.
+//! Reading a run's CSV (`time,<instance>.<variable>,…`, as `cosim run` writes it) or taking its
+//! rows from memory, and picking the signals of the indices by their docs/ports.md port names.
 
 use crate::indices::Signals;
 use std::collections::HashMap;
@@ -44,6 +44,20 @@ impl Table {
             time,
             columns: headers.into_iter().skip(1).zip(cols).collect(),
         })
+    }
+
+    /// The table of a run's rows kept in memory ([`cosim::observe::Series`]): the same numbers
+    /// as [`Table::read`] of its CSV, which has them round-trip exact.
+    pub fn from_series(series: &cosim::observe::Series) -> Table {
+        Table {
+            time: series.time.clone(),
+            columns: series
+                .names
+                .iter()
+                .cloned()
+                .zip(series.columns.iter().cloned())
+                .collect(),
+        }
     }
 
     /// Drops the rows after time `t` (s).

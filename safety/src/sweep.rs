@@ -2,14 +2,15 @@
 //! each case and the critical wind speed per train speed by bisection.
 //!
 //! Every case is a run of `cosim` on the base system with some parameters replaced; its CSV
-//! and a JSON with its parameters and indices are written to `<output>/cases/` as soon as it
-//! finishes, so a sweep that is stopped and started again skips the finished cases (a case is
+//! (with its sidecar) and a JSON with its parameters and indices are written to
+//! `<output>/cases/` as soon as it finishes (the indices are computed from the rows in memory), so a sweep that is stopped and started again skips the finished cases (a case is
 //! identified by its parameter values, and reused only if the base system, the run settings and
 //! the FMUs are unchanged). Cases run in parallel over the cores (rayon).
 
 use crate::indices::{Evaluation, Limits, Options, evaluate};
 use crate::results::Table;
 use anyhow::{Context, Result, anyhow, bail};
+use cosim::observe::Series;
 use cosim::system::{Overrides, ParamValue, System, SystemFile};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -666,16 +667,20 @@ impl Sweep {
         };
         let started = std::time::Instant::now();
         let system = System::from_spec(&self.base_file, spec, &overrides)?;
-        let run = cosim::run::run(&system, false);
-        let table = Table::read(&csv).map_err(|e| anyhow!(e));
-        let (table, stopped) = match run {
-            Ok(_) => (table?, None),
+        // The case's CSV and sidecar are written as `cosim run` writes them, and the indices are
+        // computed from the same rows kept in memory (not read back from the file).
+        let mut file = cosim::output::CsvFile::new(&system)?;
+        let mut series = Series::new();
+        let run = cosim::run::run_observed(&system, false, &mut [&mut file, &mut series]);
+        drop(file);
+        let mut table = Table::from_series(&series);
+        let stopped = match run {
+            Ok(_) => None,
             Err(e) => {
                 let why = format!("case {id}: {}", first_line(&e));
-                let mut table = table.context(why.clone())?;
-                let stopped = self.stopped_run(&table, &csv).context(why)?;
+                let stopped = self.stopped_run(&table, &series).context(why)?;
                 table.truncate_after(stopped.evaluated_until);
-                (table, Some(stopped))
+                Some(stopped)
             }
         };
         let evaluation = self.evaluate_table(&table)?;
@@ -717,19 +722,20 @@ impl Sweep {
         Ok((x_end - x0) / v)
     }
 
-    /// What a run that stopped early left: the last time in its CSV and, from its sidecar, the
-    /// start of its trailing non-converged steps; fails when too little of it is reliable.
-    fn stopped_run(&self, table: &Table, csv: &Path) -> Result<Stopped> {
+    /// What a run that stopped early left: the time of its last row and the start of its
+    /// trailing non-converged steps (as its sidecar has them); fails when too little of it is
+    /// reliable.
+    fn stopped_run(&self, table: &Table, series: &Series) -> Result<Stopped> {
         let at = *table
             .time
             .last()
             .ok_or_else(|| anyhow!("the run stopped before its first row"))?;
-        let sidecar: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(cosim::output::sidecar_path(csv))?)?;
-        let since = sidecar["statistics"]["unconverged_since"]
-            .as_f64()
+        let since = series
+            .statistics
+            .as_ref()
+            .and_then(|s| s.unconverged_since)
             .unwrap_or(at);
-        let error = stop_reason(sidecar["error"].as_str().unwrap_or("unknown error"));
+        let error = stop_reason(series.error.as_deref().unwrap_or("unknown error"));
         let margin = self.spec.stop_margin.unwrap_or(DEFAULT_STOP_MARGIN);
         let evaluated_until = since.min(at) - margin;
         if table.time.iter().filter(|&&t| t <= evaluated_until).count() < 2 {

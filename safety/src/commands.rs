@@ -1,0 +1,577 @@
+//! What the `crosswind` subcommands compute and print: the index tables of one or several
+//! runs, the summary of a sweep's grid, the lateral-acceleration study, the quasi-static
+//! reference and a sweep's run with its report lines. The binary only parses its arguments and
+//! calls these with standard output; they write to any `Write`, so a test can read what a user
+//! sees.
+
+use crate::indices::{Evaluation, Limits, Options, evaluate};
+use crate::plot::{Chart, Series};
+use crate::report::{self, shown};
+use crate::results::Table;
+use crate::sweep::{CaseResult, Sweep};
+use anyhow::{Result, anyhow};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Reference columns: label → index key → value in display units.
+pub type Reference = Vec<(String, std::collections::BTreeMap<String, f64>)>;
+
+/// The indices of one run's CSV against the paper's Table 2, its first `skip` seconds ignored.
+pub fn evaluation_of(csv: &Path, vehicle: &str, bridge: &str, skip: f64) -> Result<Evaluation> {
+    let t = Table::read(csv).map_err(|e| anyhow!(e))?;
+    let s = t.signals(vehicle, bridge).map_err(|e| anyhow!(e))?;
+    let opt = Options {
+        skip,
+        ..Options::default()
+    };
+    Ok(evaluate(&s, &Limits::default(), &opt))
+}
+
+/// Reads reference columns (e.g. examples/paper_table4.json):
+/// `{"columns": {"label": {"<index key>": value in the table's units}}}`.
+pub fn read_reference(path: &Path) -> Result<Reference> {
+    #[derive(serde::Deserialize)]
+    struct File {
+        columns: std::collections::BTreeMap<String, std::collections::BTreeMap<String, f64>>,
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    let f: File = serde_json::from_str(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    Ok(f.columns.into_iter().collect())
+}
+
+/// Rows: indices; columns: one run each (`*` over its limit), then the reference, then the limit.
+pub fn write_index_table(
+    out: &mut dyn Write,
+    labels: &[String],
+    evals: &[Evaluation],
+    reference: &Reference,
+) -> Result<()> {
+    let Some(first) = evals.first() else {
+        return Ok(());
+    };
+    write!(out, "{:<40} {:>6}", "index", "unit")?;
+    for l in labels.iter().chain(reference.iter().map(|r| &r.0)) {
+        write!(out, " {:>14}", l)?;
+    }
+    writeln!(out, " {:>10}", "limit")?;
+    for idx in &first.indices {
+        let (_, unit) = shown(&idx.key, 0.0, &idx.unit);
+        write!(out, "{:<40} {:>6}", idx.name, unit)?;
+        for e in evals {
+            match e.get(&idx.key) {
+                Some(i) => {
+                    let (v, _) = shown(&i.key, i.value, &i.unit);
+                    let mark = if i.utilisation().is_some_and(|u| u > 1.0) {
+                        "*"
+                    } else {
+                        " "
+                    };
+                    write!(out, " {v:>13.3}{mark}")?;
+                }
+                None => write!(out, " {:>14}", "-")?,
+            }
+        }
+        for (_, col) in reference {
+            match col.get(&idx.key) {
+                Some(v) => write!(out, " {v:>13.3} ")?,
+                None => write!(out, " {:>14}", "-")?,
+            }
+        }
+        match idx.limit {
+            Some(l) => writeln!(out, " {:>10.3}", shown(&idx.key, l, &idx.unit).0)?,
+            None => writeln!(out, " {:>10}", "-")?,
+        }
+    }
+    writeln!(out, "(* exceeds the limit of the paper's Table 2)")?;
+    Ok(())
+}
+
+/// Rows: indices; columns: grid points as mean ± σ over their samples, then the reference.
+pub fn write_summary_table(
+    out: &mut dyn Write,
+    sw: &Sweep,
+    done: &[CaseResult],
+    reference: &Reference,
+) -> Result<()> {
+    let summaries = report::grid_summaries(sw, done);
+    let Some(first) = done.first() else {
+        return Ok(());
+    };
+    let labels: Vec<String> = summaries
+        .iter()
+        .map(|(p, n, stopped, _)| {
+            let l = report::point_label(sw, p, None);
+            if *stopped > 0 {
+                format!("{l} (n={n}, {stopped} stopped)")
+            } else {
+                format!("{l} (n={n})")
+            }
+        })
+        .collect();
+    for (i, l) in labels.iter().enumerate() {
+        writeln!(out, "[{}] {l}", i + 1)?;
+    }
+    write!(out, "{:<40} {:>6}", "index", "unit")?;
+    for i in 0..labels.len() {
+        write!(out, " {:>17}", format!("[{}]", i + 1))?;
+    }
+    for (l, _) in reference {
+        write!(out, " {l:>12}")?;
+    }
+    writeln!(out, " {:>8}", "limit")?;
+    for idx in &first.evaluation.indices {
+        let (_, unit) = shown(&idx.key, 0.0, &idx.unit);
+        write!(out, "{:<40} {:>6}", idx.name, unit)?;
+        for (_, _, _, stats) in &summaries {
+            match stats.get(&idx.key) {
+                Some(s) => {
+                    let (m, _) = shown(&idx.key, s.mean, &idx.unit);
+                    let (sd, _) = shown(&idx.key, s.std, &idx.unit);
+                    write!(out, " {:>17}", format!("{m:.3} ± {sd:.3}"))?;
+                }
+                None => write!(out, " {:>17}", "-")?,
+            }
+        }
+        for (_, col) in reference {
+            match col.get(&idx.key) {
+                Some(v) => write!(out, " {v:>12.3}")?,
+                None => write!(out, " {:>12}", "-")?,
+            }
+        }
+        match idx.limit {
+            Some(l) => writeln!(out, " {:>8.3}", shown(&idx.key, l, &idx.unit).0)?,
+            None => writeln!(out, " {:>8}", "-")?,
+        }
+    }
+    writeln!(
+        out,
+        "(mean ± sample standard deviation over the seeds of each point)"
+    )?;
+    Ok(())
+}
+
+/// What the car-body lateral acceleration index measures in one run (`crosswind lateral-accel`):
+/// the index at the floor points and the mass centre with each low-pass cut-off (0: none)
+/// against the peak of F_y/m; with `svg`, a plot of a_y(t) and F_y(t)/m.
+pub fn lateral_accel(
+    out: &mut dyn Write,
+    csv: &Path,
+    mass: f64,
+    cutoffs: &[f64],
+    skip: f64,
+    svg: Option<&Path>,
+) -> Result<()> {
+    let t = Table::read(csv).map_err(|e| anyhow!(e))?;
+    let cs: Vec<Option<f64>> = cutoffs
+        .iter()
+        .map(|&c| if c > 0.0 { Some(c) } else { None })
+        .collect();
+    let s = crate::accel_study::study(&t, "vehicle", "wind", mass, &cs, skip)
+        .map_err(|e| anyhow!(e))?;
+    let g = crate::indices::G;
+    writeln!(
+        out,
+        "car-body lateral acceleration of {} (after {skip} s):",
+        csv.display()
+    )?;
+    writeln!(
+        out,
+        "{:<26} {:>10} {:>10}",
+        "signal", "low-pass", "max |a| [g]"
+    )?;
+    for r in &s.rows {
+        let c = r
+            .cutoff
+            .map(|c| format!("{c} Hz"))
+            .unwrap_or_else(|| "none".into());
+        writeln!(out, "{:<26} {:>10} {:>10.4}", r.signal, c, r.peak / g)?;
+    }
+    writeln!(
+        out,
+        "{:<26} {:>10} {:>10.4}",
+        "max |F_y| / m_car",
+        "",
+        s.force_over_mass / g
+    )?;
+    if let Some(svg) = svg {
+        let dt = t.dt().map_err(|e| anyhow!(e))?;
+        let ay = t
+            .col("vehicle.floor[1].ay")
+            .ok_or_else(|| anyhow!("no vehicle.floor[1].ay"))?;
+        let fy = t
+            .col("wind.car.Fy")
+            .ok_or_else(|| anyhow!("no wind.car.Fy"))?;
+        let pts = |y: &[f64]| -> Vec<(f64, f64)> {
+            t.time
+                .iter()
+                .copied()
+                .zip(y.iter().map(|v| v / g))
+                .collect()
+        };
+        let f_m: Vec<f64> = fy.iter().map(|f| f / mass).collect();
+        Chart {
+            title: "Car-body lateral acceleration and side force over car-body mass".into(),
+            x_label: "time [s]".into(),
+            y_label: "lateral acceleration [g]".into(),
+            series: vec![
+                Series {
+                    name: "floor 1, 10 Hz low-pass".into(),
+                    points: pts(&crate::filter::lowpass(ay, dt, 10.0)),
+                },
+                Series {
+                    name: "floor 1, 2 Hz low-pass".into(),
+                    points: pts(&crate::filter::lowpass(ay, dt, 2.0)),
+                },
+                Series {
+                    name: "F_y / m_car".into(),
+                    points: pts(&f_m),
+                },
+            ],
+            bands: vec![],
+            limits: vec![("0.2 g (Table 2)".into(), 0.2)],
+            ..Default::default()
+        }
+        .write_svg(svg)
+        .map_err(|e| anyhow!(e))?;
+        writeln!(out, "crosswind: wrote {}", svg.display())?;
+    }
+    Ok(())
+}
+
+/// The quasi-static reference of a system (`crosswind quasi-static`): per mean wind speed
+/// (default: the system's own), the steady load and the moment balance's indices, as a table or
+/// JSON.
+pub fn quasi_static(
+    out: &mut dyn Write,
+    file: &Path,
+    u_refs: &[f64],
+    vehicle: &str,
+    wind: &str,
+    json: bool,
+) -> Result<()> {
+    use cosim::system::ParamValue;
+    let text = std::fs::read_to_string(file)
+        .map_err(|e| anyhow!("cannot read {}: {e}", file.display()))?;
+    let spec = cosim::system::parse(file, &text)?;
+    let car = crate::quasi_static::car_of(&spec, vehicle).map_err(|e| anyhow!(e))?;
+    let speed = match spec
+        .fmus
+        .get(vehicle)
+        .and_then(|v| v.parameters.get("speed"))
+    {
+        Some(ParamValue::Number(v)) => *v,
+        _ => return Err(anyhow!("{}: set {vehicle}.speed", file.display())),
+    };
+    let us: Vec<Option<f64>> = if u_refs.is_empty() {
+        vec![None]
+    } else {
+        u_refs.iter().copied().map(Some).collect()
+    };
+    let mut rows = Vec::new();
+    for u in us {
+        let mut s = spec.clone();
+        if let (Some(u), Some(w)) = (u, s.fmus.get_mut(wind)) {
+            w.parameters.insert("U_ref".into(), ParamValue::Number(u));
+        }
+        let shown_u = match s.fmus.get(wind).and_then(|w| w.parameters.get("U_ref")) {
+            Some(ParamValue::Number(v)) => *v,
+            _ => f64::NAN,
+        };
+        let load = crate::quasi_static::steady_load(file, &s, wind, speed)?;
+        let r = car.solve(&load).map_err(|e| anyhow!(e))?;
+        rows.push((shown_u, load, r));
+    }
+    if json {
+        let v: Vec<_> = rows
+            .iter()
+            .map(|(u, l, r)| serde_json::json!({"U_ref": u, "load": l, "result": r}))
+            .collect();
+        writeln!(out, "{}", serde_json::to_string_pretty(&v)?)?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "quasi-static reference of {} (car at {:.1} km/h, smooth rigid rails, steady mean wind)",
+        file.display(),
+        speed * 3.6
+    )?;
+    writeln!(
+        out,
+        "{:>8} {:>10} {:>10} {:>8} {:>8} {:>8} {:>8} {:>9} {:>9}",
+        "U_ref", "Fy [kN]", "Mz [kN.m]", "ΔP/P̄", "D", "D front", "D rear", "lean", "y_body"
+    )?;
+    for (u, l, r) in &rows {
+        writeln!(
+            out,
+            "{:>8.2} {:>10.2} {:>10.2} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>9.3} {:>8.1}mm",
+            u,
+            l.fy / 1e3,
+            l.mz / 1e3,
+            r.offload,
+            r.overturning,
+            r.overturning_bogie[0],
+            r.overturning_bogie[1],
+            r.lean_factor,
+            r.body_y * 1e3
+        )?;
+    }
+    Ok(())
+}
+
+/// Runs a sweep (`crosswind sweep`): the grid, grid.csv and its plots, the critical speeds and
+/// their files; a line per stopped case and per critical speed on `out`, failed cases on stderr.
+pub fn sweep(out: &mut dyn Write, file: &Path, progress: bool) -> Result<()> {
+    let sw = Sweep::load(file)?;
+    if let Some(seeds) = sw.seed_spec() {
+        writeln!(
+            out,
+            "crosswind: {} Monte-Carlo samples per case ({} drawn independently)",
+            seeds.count,
+            seeds.targets().join(", ")
+        )?;
+    }
+    let results = sw.run_grid(progress)?;
+    let (ok, failed): (Vec<_>, Vec<_>) = results.into_iter().partition(Result::is_ok);
+    let ok: Vec<CaseResult> = ok.into_iter().map(Result::unwrap).collect();
+    for f in &failed {
+        eprintln!(
+            "crosswind: case failed (no usable history): {}",
+            f.as_ref().unwrap_err().lines().next().unwrap_or("")
+        );
+    }
+    for r in ok.iter().filter(|r| r.stopped.is_some()) {
+        let st = r.stopped.as_ref().expect("filtered");
+        writeln!(
+            out,
+            "crosswind: {}: {}",
+            report::case_label(&sw, &r.parameters),
+            report::readable_stop(st.at, &st.error)
+        )?;
+    }
+    let grid = report::write_grid(&sw, &ok)?;
+    writeln!(
+        out,
+        "crosswind: {} cases, {} failed; table {}",
+        ok.len() + failed.len(),
+        failed.len(),
+        grid.display()
+    )?;
+    report::plot_grid(&sw, &ok)?;
+    let crit = sw.run_critical(progress)?;
+    if let Some(spec) = &sw.spec.critical {
+        let summaries = report::critical_summaries(&sw, &crit);
+        let unit = spec.axis.unit.clone().unwrap_or_default();
+        for s in &summaries {
+            let label = report::point_label(&sw, &s.point, Some(&spec.axis));
+            let value = match (&s.speeds, sw.seed_spec().is_some()) {
+                (None, _) => "no result".to_string(),
+                (Some(v), true) => format!(
+                    "median {:.2} {unit}, 5–95 % {:.2}–{:.2} {unit} ({} of {} found, {} below, {} above the range, {} failed)",
+                    v.p50, v.p05, v.p95, s.found, s.samples, s.below, s.above, s.failed
+                ),
+                (Some(v), false) if s.found == 1 => format!("{:.2} {unit}", v.p50),
+                (Some(_), false) if s.below == 1 => {
+                    format!("below {} {unit}", spec.lo * spec.axis.scale.unwrap_or(1.0))
+                }
+                (Some(_), false) if s.above == 1 => {
+                    format!("above {} {unit}", spec.hi * spec.axis.scale.unwrap_or(1.0))
+                }
+                (Some(_), false) => "failed".to_string(),
+            };
+            writeln!(
+                out,
+                "crosswind: critical {} at {label}, {}: {value}",
+                spec.axis.label, s.key
+            )?;
+        }
+        for p in report::write_critical(&sw, &crit)? {
+            writeln!(out, "crosswind: wrote {}", p.display())?;
+        }
+    }
+    if !failed.is_empty() {
+        // Failed grid cases are results too (most are runs where the car's wheels lifted off);
+        // they are listed above and left out of grid.csv and the plots.
+        writeln!(
+            out,
+            "crosswind: {} grid case(s) failed; see their sidecar JSON in {}",
+            failed.len(),
+            sw.out.join("cases").display()
+        )?;
+    }
+    Ok(())
+}
+
+/// A `LABEL=RESULT.csv` argument as (label, path).
+pub fn labelled_run(arg: &str) -> Result<(&str, PathBuf)> {
+    let (label, path) = arg
+        .split_once('=')
+        .ok_or_else(|| anyhow!("`{arg}`: expected LABEL=RESULT.csv"))?;
+    Ok((label, PathBuf::from(path)))
+}
+
+/// Reads the optional reference columns (none: no column).
+fn reference_of(path: Option<&Path>) -> Result<Reference> {
+    match path {
+        Some(p) => read_reference(p),
+        None => Ok(Vec::new()),
+    }
+}
+
+/// `crosswind evaluate`: one run's indices as a table, or as JSON.
+pub fn evaluate_run(
+    out: &mut dyn Write,
+    csv: &Path,
+    vehicle: &str,
+    bridge: &str,
+    skip: f64,
+    json: bool,
+) -> Result<()> {
+    let e = evaluation_of(csv, vehicle, bridge, skip)?;
+    if json {
+        writeln!(out, "{}", serde_json::to_string_pretty(&e)?)?;
+        Ok(())
+    } else {
+        write_index_table(out, &[csv.display().to_string()], &[e], &Vec::new())
+    }
+}
+
+/// `crosswind compare`: the indices of several `LABEL=RESULT.csv` runs side by side, with the
+/// reference columns.
+pub fn compare(
+    out: &mut dyn Write,
+    runs: &[String],
+    vehicle: &str,
+    bridge: &str,
+    skip: f64,
+    reference: Option<&Path>,
+) -> Result<()> {
+    let mut labels = Vec::new();
+    let mut evals = Vec::new();
+    for r in runs {
+        let (label, path) = labelled_run(r)?;
+        labels.push(label.to_string());
+        evals.push(evaluation_of(&path, vehicle, bridge, skip)?);
+    }
+    let reference = reference_of(reference)?;
+    write_index_table(out, &labels, &evals, &reference)
+}
+
+/// `crosswind sweep-table`: the finished grid cases of a sweep as mean ± σ per point; runs
+/// nothing.
+pub fn sweep_table(out: &mut dyn Write, spec: &Path, reference: Option<&Path>) -> Result<()> {
+    let sw = Sweep::load(spec)?;
+    let done = sw.finished_grid()?;
+    if done.is_empty() {
+        return Err(anyhow!(
+            "{}: no finished cases yet (run `crosswind sweep` first)",
+            spec.display()
+        ));
+    }
+    let reference = reference_of(reference)?;
+    write_summary_table(out, &sw, &done, &reference)
+}
+
+/// `crosswind history`: the time histories of `var` from several `LABEL=RESULT.csv` runs in one
+/// SVG chart.
+pub fn history(out: &mut dyn Write, var: &str, svg: &Path, runs: &[String]) -> Result<()> {
+    let d = crate::units::describe(var, None);
+    let mut series = Vec::new();
+    for r in runs {
+        let (label, path) = labelled_run(r)?;
+        let t = Table::read(&path).map_err(|e| anyhow!(e))?;
+        let y = t
+            .col(var)
+            .ok_or_else(|| anyhow!("{}: no column `{var}`", path.display()))?;
+        series.push(Series {
+            name: label.to_string(),
+            points: t
+                .time
+                .iter()
+                .copied()
+                .zip(y.iter().map(|v| v * d.scale))
+                .collect(),
+        });
+    }
+    Chart {
+        title: d.title.clone(),
+        x_label: "time [s]".into(),
+        y_label: format!("{} [{}]", d.title, d.unit),
+        series,
+        bands: vec![],
+        limits: vec![],
+        ..Default::default()
+    }
+    .write_svg(svg)
+    .map_err(|e| anyhow!(e))?;
+    writeln!(out, "crosswind: wrote {}", svg.display())?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::indices::IndexValue;
+
+    fn index(key: &str, name: &str, value: f64, limit: Option<f64>, unit: &str) -> IndexValue {
+        IndexValue {
+            key: key.into(),
+            name: name.into(),
+            value,
+            limit,
+            unit: unit.into(),
+        }
+    }
+
+    #[test]
+    fn the_index_table_shows_paper_units_marks_exceedances_and_the_reference() {
+        let run = |q: f64| Evaluation {
+            indices: vec![
+                index("q", "wheelset lateral force Q", q, Some(60e3), "N"),
+                index("span_uy", "span lateral displacement", 2.5e-3, None, "m"),
+            ],
+        };
+        let reference: Reference = vec![("paper".into(), [("q".to_string(), 12.5)].into())];
+        let mut out = Vec::new();
+        write_index_table(
+            &mut out,
+            &["a".into(), "b".into()],
+            &[run(30e3), run(61e3)],
+            &reference,
+        )
+        .unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 4, "{text}");
+        assert_eq!(
+            lines[0],
+            format!(
+                "{:<40} {:>6}{:>15}{:>15}{:>15} {:>10}",
+                "index", "unit", "a", "b", "paper", "limit"
+            )
+        );
+        // N → kN and m → mm; `*` after a value over its limit; no limit: `-`.
+        assert_eq!(
+            lines[1],
+            format!(
+                "{:<40} {:>6}        30.000         61.000*        12.500      60.000",
+                "wheelset lateral force Q", "kN"
+            )
+        );
+        assert_eq!(
+            lines[2],
+            format!(
+                "{:<40} {:>6}         2.500          2.500               -          -",
+                "span lateral displacement", "mm"
+            )
+        );
+        assert_eq!(lines[3], "(* exceeds the limit of the paper's Table 2)");
+    }
+
+    #[test]
+    fn labelled_runs_need_an_equals_sign() {
+        let (l, p) = labelled_run("high pier=out/a=b.csv").unwrap();
+        assert_eq!((l, p), ("high pier", PathBuf::from("out/a=b.csv")));
+        let e = labelled_run("out.csv").unwrap_err().to_string();
+        assert_eq!(e, "`out.csv`: expected LABEL=RESULT.csv");
+    }
+}
