@@ -306,10 +306,80 @@ fn check_size(limits: &Limits, name: &str, size: u64, compressed: u64) -> Result
 /// A fresh private temporary directory for unpacked FMU files.
 pub fn temp_dir() -> Result<Extracted> {
     let dir = tempfile::Builder::new()
-        .prefix("cosim-fmu-")
+        .prefix(&owned_prefix("cosim-fmu"))
         .tempdir()
         .context("cannot create a temporary directory")?;
     Ok(Extracted { dir })
+}
+
+/// The kinds of temporary folder this program makes in `$TMPDIR`, each named
+/// `<kind>-<host>-<pid>-<random>` ([`owned_prefix`]).
+pub const TEMP_KINDS: [&str; 2] = ["cosim-fmu", "cosim-host"];
+
+/// `<kind>-<host>-<pid>-`: a temporary folder's name says which process on which machine made
+/// it, so that one left by a process that was killed (SIGKILL, a crash in an FMU, the
+/// in-process call timeout's `_exit`) is recognised and removed by a later run
+/// ([`remove_stale_temp_dirs`]). The host is there because `$TMPDIR` can be shared between
+/// machines, where a pid says nothing.
+pub fn owned_prefix(kind: &str) -> String {
+    format!("{kind}-{}-{}-", host_name(), std::process::id())
+}
+
+fn host_name() -> String {
+    let mut buf = [0u8; 256];
+    // SAFETY: gethostname writes at most buf.len() bytes into buf.
+    let r = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };
+    let end = buf.iter().position(|&b| b == 0).unwrap_or(buf.len());
+    match (r, std::str::from_utf8(&buf[..end])) {
+        (0, Ok(h)) if !h.is_empty() => h.replace('/', "_"),
+        _ => "localhost".into(),
+    }
+}
+
+/// Removes the temporary folders in `dir` that a process of this machine made
+/// ([`owned_prefix`]) and that is no longer running; returns what it removed. A folder of a
+/// running process, of another machine, or not named so is left alone.
+pub fn remove_stale_temp_dirs(dir: &Path) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut removed = Vec::new();
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if TEMP_KINDS.iter().any(|k| left_by_ended_process(&name, k))
+            && e.file_type().is_ok_and(|t| t.is_dir())
+            && std::fs::remove_dir_all(e.path()).is_ok()
+        {
+            removed.push(e.path());
+        }
+    }
+    removed
+}
+
+/// Whether `name` is `<kind>-<host>-<pid>-<random>` ([`owned_prefix`], the random part
+/// possibly followed by a suffix such as `.part`) with this machine's host name and the pid of
+/// a process that is no longer running.
+pub fn left_by_ended_process(name: &str, kind: &str) -> bool {
+    let Some(rest) = name.strip_prefix(kind).and_then(|r| r.strip_prefix('-')) else {
+        return false;
+    };
+    // <host>-<pid>-<random>; the host itself may contain '-'.
+    let mut parts = rest.rsplitn(3, '-');
+    let (Some(random), Some(pid), Some(host)) = (parts.next(), parts.next(), parts.next()) else {
+        return false;
+    };
+    let Ok(pid) = pid.parse::<i32>() else {
+        return false;
+    };
+    host == host_name() && !random.is_empty() && pid > 0 && !process_alive(pid)
+}
+
+/// Whether a process with this pid exists (kill with signal 0: EPERM means it exists under
+/// another user).
+fn process_alive(pid: i32) -> bool {
+    // SAFETY: signal 0 sends nothing; it only checks that the process exists.
+    let r = unsafe { libc::kill(pid, 0) };
+    r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
 }
 
 /// Extracts the zip at `path` into a fresh private temporary directory.
@@ -323,6 +393,34 @@ pub fn extract(path: &Path, limits: Limits) -> Result<Extracted> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_the_folders_of_ended_processes_of_this_machine_are_removed() {
+        let tmp = tempfile::tempdir().unwrap();
+        let host = host_name();
+        // A pid above the kernel's maximum (4194304) never names a running process.
+        let dead = format!("cosim-fmu-{host}-99999999-abc123");
+        let dead_host = format!("cosim-host-{host}-99999999-Zz9yX8");
+        let alive = format!("cosim-fmu-{host}-{}-abc123", std::process::id());
+        let elsewhere = "cosim-fmu-other-machine-99999999-abc123".to_string();
+        let foreign = "cosim-fmu-unrelated".to_string();
+        for d in [&dead, &dead_host, &alive, &elsewhere, &foreign] {
+            std::fs::create_dir(tmp.path().join(d)).unwrap();
+            std::fs::write(tmp.path().join(d).join("f"), "x").unwrap();
+        }
+        let mut removed: Vec<String> = remove_stale_temp_dirs(tmp.path())
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        removed.sort();
+        let mut want = vec![dead.clone(), dead_host.clone()];
+        want.sort();
+        assert_eq!(removed, want);
+        for d in [&alive, &elsewhere, &foreign] {
+            assert!(tmp.path().join(d).is_dir(), "{d} was removed");
+        }
+        assert!(owned_prefix("cosim-fmu").starts_with(&format!("cosim-fmu-{host}-")));
+    }
     use std::io::Write;
     use zip::write::SimpleFileOptions;
 

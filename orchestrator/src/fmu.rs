@@ -193,6 +193,12 @@ impl Fmu {
         })
     }
 
+    /// The folder the FMU is unpacked into (removed when the last clone of this `Fmu` is
+    /// dropped).
+    pub fn unpacked_dir(&self) -> &Path {
+        self.files.dir.root()
+    }
+
     /// `file://` URI of the extracted resources folder, as passed to fmi2Instantiate (unpacks
     /// the archive's other files on the first call).
     pub fn resource_uri(&self) -> Result<String> {
@@ -259,6 +265,7 @@ impl Fmu {
             calls: 0,
             terminated: false,
             orders: Vec::new(),
+            watch: None,
         })
     }
 }
@@ -316,6 +323,8 @@ pub struct Instance {
     terminated: bool,
     /// Derivative orders (all 1) for fmi2SetRealInputDerivatives, kept between calls.
     orders: Vec<i32>,
+    /// Where the calls made through [`Slave`] are announced to the in-process call timeout.
+    watch: Option<Arc<crate::watchdog::Watch>>,
 }
 
 // SAFETY: an FMI 2.0 instance may be used from any thread as long as calls are not concurrent
@@ -343,6 +352,23 @@ impl Instance {
     /// Recent log lines.
     pub fn log(&self, n: usize) -> Vec<LogLine> {
         self.log.recent(n)
+    }
+
+    /// Announces every later call made through [`Slave`] on `watch` (the in-process
+    /// `master.call_timeout`, [`crate::watchdog`]).
+    pub fn set_watch(&mut self, watch: Arc<crate::watchdog::Watch>) {
+        self.watch = Some(watch);
+    }
+
+    /// `f` as the FMI call `call`, announced on the watch if there is one.
+    fn watched<R>(&mut self, call: &'static str, f: impl FnOnce(&mut Self) -> R) -> R {
+        let Some(w) = self.watch.clone() else {
+            return f(self);
+        };
+        w.enter(call, self.time);
+        let r = f(self);
+        w.leave();
+        r
     }
 
     fn check(&mut self, call: &'static str, raw: fmi::Fmi2StatusRaw) -> Result<Fmi2Status> {
@@ -610,44 +636,54 @@ impl Slave for Instance {
         self.fmu.md.co_simulation.can_interpolate_inputs
     }
     fn setup(&mut self, start: f64, stop: Option<f64>) -> Result<()> {
-        self.setup_experiment(start, stop)?;
-        self.enter_initialization_mode()
+        self.watched("fmi2SetupExperiment", |i| i.setup_experiment(start, stop))?;
+        self.watched(
+            "fmi2EnterInitializationMode",
+            Instance::enter_initialization_mode,
+        )
     }
     fn exit_initialization(&mut self) -> Result<()> {
-        self.exit_initialization_mode()
+        self.watched(
+            "fmi2ExitInitializationMode",
+            Instance::exit_initialization_mode,
+        )
     }
     fn set_real(&mut self, vr: &[u32], values: &[f64]) -> Result<()> {
-        Instance::set_real(self, vr, values)
+        self.watched("fmi2SetReal", |i| i.set_real(vr, values))
     }
     fn get_real(&mut self, vr: &[u32], values: &mut [f64]) -> Result<()> {
-        Instance::get_real(self, vr, values)
+        self.watched("fmi2GetReal", |i| i.get_real(vr, values))
     }
     fn set_real_input_derivatives(&mut self, vr: &[u32], der: &[f64]) -> Result<()> {
-        Instance::set_real_input_derivatives(self, vr, der)
+        self.watched("fmi2SetRealInputDerivatives", |i| {
+            i.set_real_input_derivatives(vr, der)
+        })
     }
     fn set_integer(&mut self, vr: &[u32], values: &[i32]) -> Result<()> {
-        Instance::set_integer(self, vr, values)
+        self.watched("fmi2SetInteger", |i| i.set_integer(vr, values))
     }
     fn get_integer(&mut self, vr: &[u32], values: &mut [i32]) -> Result<()> {
-        Instance::get_integer(self, vr, values)
+        self.watched("fmi2GetInteger", |i| i.get_integer(vr, values))
     }
     fn set_boolean(&mut self, vr: &[u32], values: &[bool]) -> Result<()> {
-        Instance::set_boolean(self, vr, values)
+        self.watched("fmi2SetBoolean", |i| i.set_boolean(vr, values))
     }
     fn get_boolean(&mut self, vr: &[u32], values: &mut [bool]) -> Result<()> {
-        Instance::get_boolean(self, vr, values)
+        self.watched("fmi2GetBoolean", |i| i.get_boolean(vr, values))
     }
     fn do_step(&mut self, t: f64, h: f64) -> Result<()> {
-        Instance::do_step(self, t, h)
+        // The watch records the step's start as its time: what the error message names.
+        self.time = Some(t);
+        self.watched("fmi2DoStep", |i| i.do_step(t, h))
     }
     fn save_state(&mut self) -> Result<()> {
-        Instance::save_state(self)
+        self.watched("fmi2GetFMUstate", Instance::save_state)
     }
     fn restore_state(&mut self) -> Result<()> {
-        Instance::restore_state(self)
+        self.watched("fmi2SetFMUstate", Instance::restore_state)
     }
     fn terminate(&mut self) -> Result<()> {
-        Instance::terminate(self)
+        self.watched("fmi2Terminate", Instance::terminate)
     }
     fn calls(&self) -> u64 {
         self.calls

@@ -44,3 +44,4 @@ pub mod sweep;
 pub mod system;
 #[cfg(feature = "testing")]
 pub mod testing;
+pub mod watchdog;

@@ -11,7 +11,7 @@ use clap::{Parser, Subcommand};
 
 use cosim::fmu::{Fmu, OpenOptions};
 use cosim::master::Slave;
-use cosim::model_description::ModelDescription;
+use cosim::model_description::{ModelDescription, json_name};
 use cosim::system::{Overrides, System};
 
 /// A domain-free FMI 2.0 Co-Simulation master (Jacobi, Gauss–Seidel, iterative coupling with
@@ -161,6 +161,16 @@ enum Outcome {
 }
 
 fn real_main(cli: Cli) -> Result<Outcome> {
+    // What runs killed by SIGKILL or by a crashing in-process FMU left in TMPDIR (they had no
+    // chance to remove it): the unpacked FMUs and the isolated hosts' folders.
+    let stale = cosim::archive::remove_stale_temp_dirs(&std::env::temp_dir());
+    if !stale.is_empty() {
+        eprintln!(
+            "note: removed {} temporary folder(s) left by cosim processes that were killed, e.g. {}",
+            stale.len(),
+            stale[0].display()
+        );
+    }
     match cli.command {
         Command::Run {
             system,
@@ -259,14 +269,14 @@ fn real_main(cli: Cli) -> Result<Outcome> {
                 eprintln!("warning: {w}");
             }
             print(format!(
-                "{}: OK: {} instances, {} connections, {} recorded variables, {} steps of {} s ({:?})",
+                "{}: OK: {} instances, {} connections, {} recorded variables, {} steps of {} s ({})",
                 system.display(),
                 sys.instances.len(),
                 sys.connections.len(),
                 sys.record.len(),
                 master.step_total(),
                 sys.settings.step,
-                sys.settings.algorithm
+                json_name(&sys.settings.algorithm)
             ))?;
             Ok(Outcome::Done)
         }
@@ -527,9 +537,14 @@ fn print_description(md: &ModelDescription, out: &mut String) {
         cs.max_output_derivative_order
     );
     if let Some(d) = &md.default_experiment {
+        let shown =
+            |v: Option<f64>| v.map_or_else(|| "(not given)".to_string(), |x| format!("{x}"));
         println!(
-            "default experiment: start {:?} stop {:?} step {:?} tolerance {:?}",
-            d.start_time, d.stop_time, d.step_size, d.tolerance
+            "default experiment: start {} stop {} step {} tolerance {}",
+            shown(d.start_time),
+            shown(d.stop_time),
+            shown(d.step_size),
+            shown(d.tolerance)
         );
     }
     println!("{} variables", md.variables.len());
@@ -546,9 +561,9 @@ fn print_description(md: &ModelDescription, out: &mut String) {
             "  {:<40} {:>6} {:<20} {:<11} {:<12} {:<8} {}",
             v.name,
             v.value_reference,
-            format!("{:?}", v.causality),
-            format!("{:?}", v.base_type),
-            format!("{:?}", v.variability),
+            json_name(&v.causality),
+            json_name(&v.base_type),
+            json_name(&v.variability),
             v.unit.as_deref().unwrap_or(""),
             start
         );

@@ -50,6 +50,18 @@ pub enum Initial {
     Calculated,
 }
 
+/// The name a value has in its serialized form: for the model description's enumerations the
+/// spelling of modelDescription.xml (`parameter`, `calculatedParameter`, `Real`), for the
+/// system description's the JSON's (`gauss-seidel`). For messages and listings, where Rust's
+/// `Debug` form would show the type's internals instead.
+pub fn json_name<T: Serialize>(v: &T) -> String {
+    match serde_json::to_value(v) {
+        Ok(serde_json::Value::String(s)) => s,
+        Ok(other) => other.to_string(),
+        Err(_) => "?".into(),
+    }
+}
+
 /// Base type of a scalar variable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 #[allow(missing_docs)]

@@ -123,6 +123,19 @@ impl<'a> CsvFile<'a> {
         check_outputs_are_not_inputs(&system.output, &system.inputs)?;
         let lock = OutputLock::acquire(&system.output)?;
         let sidecar = sidecar_path(&system.output);
+        // Runs on this output are one at a time (the lock), so a temporary file of the CSV or
+        // sidecar is what a run that was killed left behind.
+        for stale in [&system.output, &sidecar]
+            .into_iter()
+            .flat_map(|p| stale_parts(p))
+        {
+            std::fs::remove_file(&stale)
+                .with_context(|| format!("cannot remove {}", stale.display()))?;
+            eprintln!(
+                "note: removed {}, left by an earlier run on this output that was killed",
+                stale.display()
+            );
+        }
         // A sidecar left beside the old CSV would describe the new one while this run goes on
         // (and for good if it stops before writing its own).
         remove_if_present(&sidecar)?;
@@ -157,13 +170,52 @@ impl Observer for CsvFile<'_> {
             (Some(e), _) | (None, Err(e)) => Some(format!("{e:#}")),
             (None, Ok(())) => None,
         };
+        self.write_sidecar(
+            Some(end.statistics),
+            end.warnings,
+            end.initial_inputs,
+            end.rows,
+            error,
+        )?;
+        persisted
+    }
+}
+
+impl CsvFile<'_> {
+    /// Rows written so far.
+    pub fn rows(&self) -> u64 {
+        self.writer.as_ref().map_or(0, CsvWriter::rows)
+    }
+
+    /// Ends the output of a run that cannot come to its end (an in-process FMU call that does
+    /// not return, [`crate::watchdog`]): the rows so far under the CSV's final name, the sidecar
+    /// with `error` and without statistics (the master that holds them is stuck in the call),
+    /// and the lock file removed, since the process is about to end without running
+    /// destructors.
+    pub fn abandon(&mut self, error: &str) -> Result<()> {
+        let rows = self.rows();
+        let persisted = self.writer.take().map_or(Ok(()), CsvWriter::finish);
+        let sidecar =
+            self.write_sidecar(None, &self.system.warnings, &[], rows, Some(error.into()));
+        let _ = std::fs::remove_file(lock_path(&self.system.output));
+        persisted.and(sidecar)
+    }
+
+    fn write_sidecar(
+        &self,
+        statistics: Option<&crate::master::Statistics>,
+        warnings: &[String],
+        initial_inputs: &[f64],
+        rows: u64,
+        error: Option<String>,
+    ) -> Result<()> {
         let system = self.system;
         let sidecar = Sidecar {
             system_file: system.file.display().to_string(),
             system: &system.spec,
             settings: &system.settings,
             connections: system.connection_names(),
-            initial_inputs: end.initial_inputs.to_vec(),
+            initial_inputs: initial_inputs.to_vec(),
             versions: Versions {
                 cosim: env!("CARGO_PKG_VERSION"),
                 fmus: system
@@ -180,13 +232,12 @@ impl Observer for CsvFile<'_> {
                     })
                     .collect(),
             },
-            statistics: end.statistics.clone(),
-            warnings: end.warnings.to_vec(),
+            statistics: statistics.cloned(),
+            warnings: warnings.to_vec(),
             error,
-            rows: end.rows,
+            rows,
         };
-        write_replacing(&self.sidecar, &serde_json::to_string_pretty(&sidecar)?)?;
-        persisted
+        write_replacing(&self.sidecar, &serde_json::to_string_pretty(&sidecar)?)
     }
 }
 
@@ -211,6 +262,35 @@ fn temp_beside(path: &Path) -> Result<(File, tempfile::TempPath)> {
         .tempfile_in(dir)
         .with_context(|| format!("cannot create a temporary file in {}", dir.display()))?;
     Ok(temp.into_parts())
+}
+
+/// The temporary files of `path` ([`temp_beside`]: `.<name>.<6 letters or digits>.part`) in its
+/// folder.
+pub fn stale_parts(path: &Path) -> Vec<PathBuf> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let Some(name) = path.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return Vec::new();
+    };
+    let prefix = format!(".{name}.");
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut found: Vec<PathBuf> = entries
+        .flatten()
+        .filter(|e| {
+            let n = e.file_name().to_string_lossy().into_owned();
+            n.strip_prefix(&prefix)
+                .and_then(|r| r.strip_suffix(".part"))
+                .is_some_and(|r| r.len() == 6 && r.bytes().all(|b| b.is_ascii_alphanumeric()))
+                && e.file_type().is_ok_and(|t| t.is_file())
+        })
+        .map(|e| e.path())
+        .collect();
+    found.sort();
+    found
 }
 
 /// Writes `text` to `path` through a temporary file beside it, renamed into place.
@@ -393,6 +473,27 @@ pub fn sidecar_path(csv: &Path) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_temporary_files_of_an_output_are_recognised_and_nothing_else() {
+        let dir = tempfile::tempdir().unwrap();
+        let csv = dir.path().join("r.csv");
+        let side = sidecar_path(&csv);
+        // Made by the same function as a run's, so the pattern cannot drift from the maker.
+        let (_, t1) = temp_beside(&csv).unwrap();
+        let (_, t2) = temp_beside(&side).unwrap();
+        let (t1, t2) = (t1.keep().unwrap(), t2.keep().unwrap());
+        for other in [
+            ".r.csv.toolong7.part",
+            ".r.csv.ab-12.part",
+            "r.csv",
+            ".q.csv.abc123.part",
+        ] {
+            std::fs::write(dir.path().join(other), "x").unwrap();
+        }
+        assert_eq!(stale_parts(&csv), [t1]);
+        assert_eq!(stale_parts(&side), [t2]);
+    }
 
     #[test]
     fn rows_are_exact_and_thinned() {

@@ -2,6 +2,8 @@
 //! observers ([`crate::observe`]): the CSV file and its sidecar for [`run`], any set of them for
 //! [`run_observed`].
 
+use std::io::Write as _;
+use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -11,6 +13,7 @@ use crate::master::Statistics;
 use crate::observe::{Finish, Observer};
 use crate::output::CsvFile;
 use crate::system::{ResolvedConnection, System, SystemFile};
+use crate::watchdog::{Overdue, Watches};
 
 /// What the sidecar JSON holds.
 #[derive(Debug, Serialize)]
@@ -28,8 +31,9 @@ pub struct Sidecar<'a> {
     pub initial_inputs: Vec<f64>,
     /// cosim version and each FMU's generation tool and GUID.
     pub versions: Versions,
-    /// Statistics of the run.
-    pub statistics: Statistics,
+    /// Statistics of the run (null only for a run ended inside an FMU call that did not
+    /// return within `master.call_timeout`, whose master could not be asked).
+    pub statistics: Option<Statistics>,
     /// Warnings.
     pub warnings: Vec<String>,
     /// The error that stopped the run, if any.
@@ -67,8 +71,15 @@ pub struct RunReport {
 /// sidecar removed. Both files are written beside their final names and renamed into place at
 /// the end, failed or not ([`CsvFile`]).
 pub fn run(system: &System, progress: bool) -> Result<RunReport> {
-    let mut csv = CsvFile::new(system)?;
-    let (result, report, time) = drive(system, progress, &mut [&mut csv])?;
+    let csv = CsvFile::new(system)?;
+    let timeout = crate::host::call_timeout(system)?.filter(|_| crate::host::in_process(system));
+    let (result, report, time) = match timeout {
+        None => {
+            let mut csv = csv;
+            drive(system, progress, &mut [&mut csv], None)?
+        }
+        Some(timeout) => run_watched(system, progress, csv, timeout)?,
+    };
     result.with_context(|| {
         format!(
             "run stopped at t = {time} s; {} rows kept in {}",
@@ -77,6 +88,78 @@ pub fn run(system: &System, progress: bool) -> Result<RunReport> {
         )
     })?;
     Ok(report)
+}
+
+/// [`run`] with the in-process `master.call_timeout`: a watchdog thread looks at the FMU calls
+/// while the run goes on, and ends the process around a call that overruns the timeout
+/// ([`abandon`]). The CSV observer sits behind a lock that the run holds only while it writes a
+/// row, so the watchdog can take it while the run is inside the FMU.
+fn run_watched(
+    system: &System,
+    progress: bool,
+    csv: CsvFile<'_>,
+    timeout: std::time::Duration,
+) -> Result<(Result<()>, RunReport, f64)> {
+    let csv = Mutex::new(csv);
+    let watches = Watches::new(timeout);
+    let (stop, stopped) = std::sync::mpsc::channel::<()>();
+    std::thread::scope(|s| {
+        let (w, c) = (&watches, &csv);
+        s.spawn(move || w.watch(&stopped, |overdue| abandon(system, c, overdue)));
+        let out = drive(system, progress, &mut [&mut Locked(&csv)], Some(&watches));
+        drop(stop);
+        out
+    })
+}
+
+/// The CSV observer behind its lock.
+struct Locked<'m, 'a>(&'m Mutex<CsvFile<'a>>);
+
+impl<'a> Locked<'_, 'a> {
+    fn get(&self) -> std::sync::MutexGuard<'_, CsvFile<'a>> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl Observer for Locked<'_, '_> {
+    fn start(&mut self, names: &[String]) -> Result<()> {
+        self.get().start(names)
+    }
+    fn row(&mut self, step: u64, t: f64, values: &[f64]) -> Result<()> {
+        self.get().row(step, t, values)
+    }
+    fn finish(&mut self, end: &Finish<'_>) -> Result<()> {
+        self.get().finish(end)
+    }
+}
+
+/// Ends the run of `system` whose FMU call `overdue` has not returned: the rows and the
+/// sidecar kept ([`CsvFile::abandon`]), the unpacked FMUs removed, the error printed as
+/// `cosim run` prints any, and the process ended at once with status 1 (`_exit`: the thread
+/// inside the FMU cannot be stopped, and `exit` would run destructors that may wait for it).
+fn abandon(system: &System, csv: &Mutex<CsvFile<'_>>, overdue: Overdue) -> ! {
+    let mut csv = csv.lock().unwrap_or_else(|e| e.into_inner());
+    let message = format!(
+        "run stopped at t = {} s; {} rows kept in {}: {overdue}",
+        overdue
+            .time
+            .map_or_else(|| "?".into(), crate::fmu::time_label),
+        csv.rows(),
+        system.output.display()
+    );
+    let kept = csv.abandon(&message);
+    for fmu in &system.fmus {
+        let _ = std::fs::remove_dir_all(fmu.unpacked_dir());
+    }
+    let mut err = std::io::stderr().lock();
+    let _ = writeln!(err, "error: {message}");
+    if let Err(e) = kept {
+        let _ = writeln!(err, "error: {e:#}");
+    }
+    let _ = err.flush();
+    // SAFETY: _exit ends the process without running anything else; no invariant of this
+    // program outlives it.
+    unsafe { libc::_exit(1) }
 }
 
 /// Runs `system` to its stop time handing its recorded rows to `observers` (every
@@ -88,7 +171,7 @@ pub fn run_observed(
     progress: bool,
     observers: &mut [&mut dyn Observer],
 ) -> Result<RunReport> {
-    let (result, report, time) = drive(system, progress, observers)?;
+    let (result, report, time) = drive(system, progress, observers, None)?;
     result.with_context(|| format!("run stopped at t = {time} s after {} rows", report.rows))?;
     Ok(report)
 }
@@ -99,10 +182,11 @@ fn drive(
     system: &System,
     progress: bool,
     observers: &mut [&mut dyn Observer],
+    watches: Option<&Watches>,
 ) -> Result<(Result<()>, RunReport, f64)> {
     let mut warnings = system.warnings.clone();
     let names: Vec<String> = system.record.iter().map(|r| r.2.clone()).collect();
-    let mut master = crate::host::instantiate(system)?;
+    let mut master = crate::host::instantiate_watched(system, watches)?;
     for o in observers.iter_mut() {
         o.start(&names)?;
     }

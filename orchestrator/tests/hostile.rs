@@ -64,19 +64,37 @@ fn system(dir: &Path, parameters: &str, master: &str, stop: f64) -> PathBuf {
     sys
 }
 
-/// Runs `cosim run -q` with TMPDIR `tmp`; (exit code, stderr).
+/// Runs `cosim run -q` with TMPDIR `tmp`; (exit code, stderr). A run still going after 60 s
+/// is killed and fails the test: the faults here hang forever when a protection is missing.
 fn cosim(args: &[&Path], tmp: &Path) -> (Option<i32>, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_cosim"))
+    let mut child = Command::new(env!("CARGO_BIN_EXE_cosim"))
         .arg("run")
         .arg("-q")
         .args(args)
         .env("TMPDIR", tmp)
-        .output()
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
         .unwrap();
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    let mut stderr = child.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        std::io::Read::read_to_string(&mut stderr, &mut s).unwrap();
+        s
+    });
+    let t = std::time::Instant::now();
+    let status = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break st;
+        }
+        if t.elapsed().as_secs() > 60 {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            panic!("cosim run {args:?} did not end within 60 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
+    (status.code(), reader.join().unwrap())
 }
 
 fn sidecar(dir: &Path) -> serde_json::Value {
@@ -253,25 +271,94 @@ fn an_isolated_fmu_that_hangs_is_killed_after_the_call_timeout() {
     assert!(t.elapsed().as_secs_f64() >= 1.5);
 }
 
+/// Without isolation the hanging call cannot be abandoned, but the run still ends after the
+/// timeout with its rows, its sidecar and nothing left behind ([`cosim::watchdog`]).
 #[test]
-fn a_call_timeout_needs_process_isolation_and_a_positive_value() {
+fn an_in_process_fmu_that_hangs_ends_the_run_after_the_call_timeout() {
+    let t = std::time::Instant::now();
+    crash_is_reported(
+        3,
+        r#", "call_timeout": 1.5"#,
+        "FMU 'g' did not return from fmi2DoStep within the call timeout of 1.5 s at t = 0.4 s \
+         (the FMU runs in the master's process, so the call could not be abandoned",
+    );
+    assert!(t.elapsed().as_secs_f64() >= 1.5);
+}
+
+#[test]
+fn a_call_timeout_must_be_a_positive_number_of_seconds() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     gain_fmu(d);
-    let sys = system(d, "", r#", "call_timeout": 1"#, 1.0);
-    let (code, err) = cosim(&[&sys], d);
-    assert_eq!(code, Some(1), "{err}");
+    for (bad, shown) in [("0", "0"), ("-1", "-1"), ("-0.0", "-0")] {
+        for isolation in ["", ISOLATED] {
+            let sys = system(
+                d,
+                "",
+                &format!(r#"{isolation}, "call_timeout": {bad}"#),
+                1.0,
+            );
+            let (code, err) = cosim(&[&sys], d);
+            assert_eq!(code, Some(1), "{err}");
+            assert!(
+                err.contains(&format!(
+                    "master.call_timeout: must be a positive number of seconds, got {shown}"
+                )),
+                "{err}"
+            );
+        }
+    }
+}
+
+/// A run that dies without cleaning up (here an in-process FMU that segfaults) leaves its
+/// temporary CSV and sidecar and its unpacked FMU; the next run on the same output removes
+/// them and says so.
+#[test]
+fn what_a_killed_run_leaves_is_removed_by_the_next_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let tmp = d.join("tmp");
+    std::fs::create_dir(&tmp).unwrap();
+    gain_fmu(d);
+    let sys = system(d, r#""crash_at": 0.5, "crash_mode": 1, "u": 1"#, "", 1.0);
+    let (code, _) = cosim(&[&sys], &tmp);
+    assert_eq!(
+        code, None,
+        "the in-process segfault ends the master by its signal"
+    );
+    let left = listing(d);
     assert!(
-        err.contains("master.call_timeout: needs master.isolation = \"process\""),
+        left.iter()
+            .any(|f| f.starts_with(".r.csv.") && f.ends_with(".part")),
+        "{left:?}"
+    );
+    assert!(
+        !listing(&tmp).is_empty(),
+        "the unpacked FMU is left in TMPDIR"
+    );
+    let sys = system(d, r#""u": 1"#, "", 1.0);
+    let (code, err) = cosim(&[&sys], &tmp);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        err.contains("left by an earlier run on this output that was killed"),
         "{err}"
     );
-    let sys = system(d, "", r#", "isolation": "process", "call_timeout": 0"#, 1.0);
-    let (code, err) = cosim(&[&sys], d);
-    assert_eq!(code, Some(1), "{err}");
     assert!(
-        err.contains("master.call_timeout: must be a positive number of seconds, got 0"),
+        err.contains("temporary folder(s) left by cosim processes that were killed"),
         "{err}"
     );
+    assert_eq!(
+        listing(d),
+        [
+            "gain.fmu",
+            "gain.so",
+            "r.csv",
+            "r.csv.json",
+            "sys.json",
+            "tmp"
+        ]
+    );
+    assert!(listing(&tmp).is_empty(), "{:?}", listing(&tmp));
 }
 
 /// Isolation changes no bit of the results: the two-mass system under every scheme (the

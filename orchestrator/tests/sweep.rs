@@ -634,3 +634,141 @@ fn an_axis_over_a_system_parameter_equals_one_over_its_targets() {
         stderr(&o)
     );
 }
+
+/// The case files in DIR/cases (name, parsed JSON), and any other file found there.
+fn case_files(dir: &Path) -> (Vec<(String, Value)>, Vec<String>) {
+    let (mut cases, mut other) = (Vec::new(), Vec::new());
+    let Ok(entries) = std::fs::read_dir(dir.join("cases")) else {
+        return (cases, other);
+    };
+    for e in entries {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        let path = dir.join("cases").join(&name);
+        match name.ends_with(".json") && !name.starts_with('.') {
+            true => {
+                let text = std::fs::read_to_string(&path).unwrap();
+                // Every case file is whole: it parses, whenever the sweep was killed.
+                let v: Value = serde_json::from_str(&text)
+                    .unwrap_or_else(|e| panic!("{name} is not whole JSON ({e}): {text}"));
+                cases.push((name, v));
+            }
+            false => other.push(name),
+        }
+    }
+    (cases, other)
+}
+
+/// A sweep killed with SIGKILL mid-run and started again reuses the finished cases, runs the
+/// rest, gives the grid of an uninterrupted sweep byte for byte, and leaves no temporary file
+/// or folder of the killed process behind (TMPDIR and the cases folder).
+#[test]
+fn a_sweep_killed_and_restarted_reuses_finished_cases_and_leaves_every_file_whole() {
+    let base = tempfile::tempdir().unwrap();
+    // Slow enough cases (2e5 steps each, about a second here) to kill the sweep between its
+    // second and last case.
+    let slow = |dir: &Path| {
+        let file = setup(dir);
+        let mut spec: Value =
+            serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+        spec["stop"] = serde_json::json!(200.0);
+        spec["outputs"] = serde_json::json!(["A.x", "B.x"]);
+        std::fs::write(&file, spec.to_string()).unwrap();
+        file
+    };
+    let reference = base.path().join("reference");
+    std::fs::create_dir(&reference).unwrap();
+    let spec = slow(&reference);
+    let o = cosim(&[
+        "sweep",
+        s(&spec),
+        "-o",
+        s(&reference.join("out")),
+        "--jobs",
+        "1",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let d = base.path().join("killed");
+    let tmp = d.join("tmp");
+    std::fs::create_dir_all(&tmp).unwrap();
+    let spec = slow(&d);
+    let out = d.join("out");
+    let sweep = |out: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_cosim"))
+            .args(["sweep", s(&spec), "-o", s(out), "--jobs", "1", "--quiet"])
+            .env("TMPDIR", &tmp)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let mut child = sweep(&out);
+    let t = std::time::Instant::now();
+    while case_files(&out).0.len() < 2 {
+        assert!(
+            t.elapsed().as_secs() < 300,
+            "the sweep finished no two cases in 300 s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    let status = child.wait().unwrap();
+    assert_eq!(
+        std::os::unix::process::ExitStatusExt::signal(&status),
+        Some(9)
+    );
+    let (finished, _) = case_files(&out);
+    let k = finished.len();
+    assert!(
+        (2..6).contains(&k),
+        "killed after {k} of 6 cases: make the cases slower"
+    );
+    assert!(
+        !out.join("grid.csv").exists(),
+        "grid.csv is written only at the end"
+    );
+    // What the killed process had unpacked is still in TMPDIR: nothing removed it.
+    let left = std::fs::read_dir(&tmp).unwrap().count();
+    assert!(
+        left > 0,
+        "the killed sweep left nothing in TMPDIR to clean up"
+    );
+    // A temporary case file of a dead process (as a kill mid-write leaves it) and one of a
+    // live process (another array task writing now: this test's own pid).
+    let mine = cosim::archive::owned_prefix(".sweep");
+    let pid = std::process::id().to_string();
+    let dead = format!(
+        "{}abc123.part",
+        mine.replace(&format!("-{pid}-"), "-99999999-")
+    );
+    let live = format!("{mine}abc123.part");
+    std::fs::write(out.join("cases").join(&dead), "{\"half").unwrap();
+    std::fs::write(out.join("cases").join(&live), "{\"half").unwrap();
+
+    let o = sweep(&out).wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains(&format!("6 cases: {} done, {k} reused, 0 failed", 6 - k)),
+        "{err}"
+    );
+    assert!(
+        err.contains("temporary folder(s) left by cosim processes that were killed"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(out.join("grid.csv")).unwrap(),
+        std::fs::read(reference.join("out/grid.csv")).unwrap(),
+        "the restarted sweep's grid differs from the uninterrupted one"
+    );
+    let (finished, other) = case_files(&out);
+    assert_eq!(finished.len(), 6);
+    assert_eq!(
+        other,
+        [live],
+        "only the live process's temporary file may stay"
+    );
+    let left: Vec<_> = std::fs::read_dir(&tmp).unwrap().collect();
+    assert!(left.is_empty(), "TMPDIR still holds {left:?}");
+}

@@ -66,7 +66,7 @@ impl Isolated {
     /// instantiate the FMU with the options the master opened it with.
     pub fn spawn(exe: &Path, name: &str, fmu: &Fmu, timeout: Option<Duration>) -> Result<Isolated> {
         let tmp = tempfile::Builder::new()
-            .prefix("cosim-host-")
+            .prefix(&crate::archive::owned_prefix("cosim-host"))
             .tempdir()
             .context("cannot create a temporary directory")?;
         let mut child = Command::new(exe)

@@ -19,6 +19,7 @@ pub use client::Isolated;
 
 use crate::master::Master;
 use crate::system::System;
+use crate::watchdog::Watches;
 
 /// Where the FMUs run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -55,11 +56,11 @@ pub fn host_executable() -> Result<PathBuf> {
     )
 }
 
-/// `master.call_timeout` checked: positive and finite, and only with process isolation (a call
-/// inside the master's own process cannot be abandoned).
+/// `master.call_timeout` checked: positive and finite. With process isolation the host client
+/// kills a child whose call overruns it; in process [`crate::run::run`] ends the run around the
+/// call ([`crate::watchdog`]).
 pub fn call_timeout(system: &System) -> Result<Option<Duration>> {
-    let m = &system.spec.master;
-    let Some(t) = m.call_timeout else {
+    let Some(t) = system.spec.master.call_timeout else {
         return Ok(None);
     };
     if !(t.is_finite() && t > 0.0) {
@@ -68,22 +69,33 @@ pub fn call_timeout(system: &System) -> Result<Option<Duration>> {
             system.file.display()
         );
     }
-    if m.isolation.unwrap_or_default() != Isolation::Process {
-        bail!(
-            "{}: master.call_timeout: needs master.isolation = \"process\" (a call in the \
-             master's own process cannot be abandoned)",
-            system.file.display()
-        );
-    }
     Ok(Some(Duration::from_secs_f64(t)))
+}
+
+/// Whether the instances of `system` run in the master's process.
+pub fn in_process(system: &System) -> bool {
+    system.spec.master.isolation.unwrap_or_default() == Isolation::None
 }
 
 /// Instantiates `system` as [`System::instantiate`] does, each instance in its own `cosim-host`
 /// process when `master.isolation` is `"process"`.
 pub fn instantiate(system: &System) -> Result<Master> {
+    instantiate_watched(system, None)
+}
+
+/// As [`instantiate`]; in-process instances announce their calls on a watch of `watches` (the
+/// in-process `master.call_timeout`).
+pub fn instantiate_watched(system: &System, watches: Option<&Watches>) -> Result<Master> {
     let timeout = call_timeout(system)?;
-    if system.spec.master.isolation.unwrap_or_default() == Isolation::None {
-        return system.instantiate();
+    if in_process(system) {
+        let Some(watches) = watches else {
+            return system.instantiate();
+        };
+        return system.instantiate_with(|name, fmu, parameters| {
+            let mut inst = crate::system::instantiate_in_process(fmu, name, parameters)?;
+            inst.set_watch(watches.add(name));
+            Ok(Some(Box::new(inst)))
+        });
     }
     let exe = host_executable()?;
     system.instantiate_with(|name, fmu, parameters| {

@@ -454,6 +454,7 @@ impl Sweep {
         {
             return Ok((r, true));
         }
+        remove_stale_parts(&dir.join("cases"));
         let r = self.run_case(case);
         write_record(dir, &r)?;
         Ok((r, false))
@@ -470,6 +471,8 @@ impl Sweep {
     ) -> Result<Summary> {
         std::fs::create_dir_all(dir.join("cases"))
             .with_context(|| format!("cannot create {}", dir.join("cases").display()))?;
+        remove_stale_parts(dir);
+        remove_stale_parts(&dir.join("cases"));
         let todo: Vec<&Case> = self
             .cases
             .iter()
@@ -642,7 +645,8 @@ fn check_target(sys: &System, target: &str, seed: bool) -> std::result::Result<(
         )),
         BaseType::Real | BaseType::Integer | BaseType::Enumeration => Ok(()),
         b => Err(format!(
-            "{target}: a {b:?} parameter cannot be swept over numbers"
+            "{target}: a {} parameter cannot be swept over numbers",
+            crate::model_description::json_name(&b)
         )),
     }
 }
@@ -699,6 +703,22 @@ fn write_record(dir: &Path, r: &CaseRecord) -> Result<()> {
     write_atomic(&case_path(dir, &r.case), text.as_bytes())
 }
 
+/// Removes the temporary files in `dir` that a sweep process of this machine left when it was
+/// killed mid-write ([`write_atomic`]).
+fn remove_stale_parts(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if crate::archive::left_by_ended_process(&name, ".sweep")
+            && e.file_type().is_ok_and(|t| t.is_file())
+        {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
 /// Writes `bytes` to a temporary file beside `path` and renames it into place, so that a
 /// reader (a merge, a resumed sweep, another array task) sees the old file or the whole new
 /// one, never a part.
@@ -708,8 +728,10 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         _ => Path::new("."),
     };
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    // Named after this process, so that the next sweep removes what a killed one left
+    // (`remove_stale_parts`) without touching the files other array tasks are writing.
     let mut tmp = tempfile::Builder::new()
-        .prefix(".sweep-")
+        .prefix(&crate::archive::owned_prefix(".sweep"))
         .suffix(".part")
         .tempfile_in(dir)
         .with_context(|| format!("cannot write in {}", dir.display()))?;

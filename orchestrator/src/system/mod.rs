@@ -22,7 +22,7 @@ pub use spec::{
     OutputSpec, ParamValue, Sweep, SystemFile, SystemParameter, parse,
 };
 
-use crate::fmu::Fmu;
+use crate::fmu::{Fmu, Instance};
 use crate::master::{Connection, Master, Record, Settings, Slave};
 use crate::model_description::{BaseType, ScalarVariable};
 
@@ -177,17 +177,7 @@ impl System {
                 slaves.push(slave);
                 continue;
             }
-            let mut inst = fmu.instantiate(name)?;
-            for p in &parameters {
-                let vr = [p.value_reference];
-                match &p.value {
-                    TypedValue::Real(x) => inst.set_real(&vr, &[*x])?,
-                    TypedValue::Integer(x) => inst.set_integer(&vr, &[*x])?,
-                    TypedValue::Boolean(x) => inst.set_boolean(&vr, &[*x])?,
-                    TypedValue::String(x) => inst.set_string(&vr, &[x.as_str()])?,
-                }
-            }
-            slaves.push(Box::new(inst));
+            slaves.push(Box::new(instantiate_in_process(fmu, name, &parameters)?));
         }
         // from_spec has checked the connections, the order and the settings against the FMUs;
         // only a replacement can lack what the scheme needs.
@@ -252,6 +242,26 @@ fn convert(v: &ScalarVariable, value: &ParamValue) -> Result<TypedValue> {
             v.name
         ),
     })
+}
+
+/// An instance of `fmu` in the master's process named `name`, with `parameters` set: what
+/// [`System::instantiate`] makes of each instance.
+pub fn instantiate_in_process(
+    fmu: &Fmu,
+    name: &str,
+    parameters: &[ParameterSetting],
+) -> Result<Instance> {
+    let mut inst = fmu.instantiate(name)?;
+    for p in parameters {
+        let vr = [p.value_reference];
+        match &p.value {
+            TypedValue::Real(x) => inst.set_real(&vr, &[*x])?,
+            TypedValue::Integer(x) => inst.set_integer(&vr, &[*x])?,
+            TypedValue::Boolean(x) => inst.set_boolean(&vr, &[*x])?,
+            TypedValue::String(x) => inst.set_string(&vr, &[x.as_str()])?,
+        }
+    }
+    Ok(inst)
 }
 
 #[cfg(test)]

@@ -213,7 +213,8 @@ pub struct MasterSpec {
     /// ([`crate::host`]).
     #[serde(default)]
     pub isolation: Option<crate::host::Isolation>,
-    /// With process isolation: seconds an FMI call may take before its host process is killed.
+    /// Seconds an FMI call may take: with process isolation its host process is killed; in
+    /// process `cosim run` ends the run around the call ([`crate::watchdog`]).
     #[serde(default)]
     pub call_timeout: Option<f64>,
 }
