@@ -361,6 +361,44 @@ fn what_a_killed_run_leaves_is_removed_by_the_next_run() {
     assert!(listing(&tmp).is_empty(), "{:?}", listing(&tmp));
 }
 
+/// In a sweep, `master.isolation = "process"` makes a crashing case a failed case: the sweep
+/// goes on and records the others.
+#[test]
+fn an_isolated_sweep_case_that_crashes_is_a_failed_case() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    gain_fmu(d);
+    system(d, r#""crash_at": 0.5, "u": 1"#, ISOLATED, 1.0);
+    std::fs::write(
+        d.join("sweep.json"),
+        r#"{"system": "sys.json",
+            "axes": [{"name": "mode", "targets": ["g.crash_mode"], "values": [0, 1, 0]}],
+            "outputs": [{"variable": "g.z", "statistics": ["end"]}]}"#,
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_cosim"))
+        .args(["sweep", "--quiet", "--jobs", "1", "-o"])
+        .arg(d.join("out"))
+        .arg(d.join("sweep.json"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("3 cases: 3 done, 0 reused, 1 failed"), "{err}");
+    let grid = std::fs::read_to_string(d.join("out/grid.csv")).unwrap();
+    let rows: Vec<&str> = grid.lines().skip(1).collect();
+    assert_eq!(rows.len(), 3, "{grid}");
+    assert!(
+        rows[1].contains("crashed (signal 11, SIGSEGV) in fmi2DoStep"),
+        "{grid}"
+    );
+    // z = ∫1 dt over 1 s, summed step by step as the FMU does.
+    let z = (0..10).fold(0.0_f64, |z, _| z + 0.1);
+    for r in [rows[0], rows[2]] {
+        let f: Vec<&str> = r.split(',').collect();
+        assert_eq!(f[3..], [format!("{z:?}").as_str(), "ok", ""], "{grid}");
+    }
+}
+
 /// Isolation changes no bit of the results: the two-mass system under every scheme (the
 /// iterative one saves and restores the FMU states through the pipe), in process and isolated.
 #[test]

@@ -415,7 +415,7 @@ impl Sweep {
                     .ok_or_else(|| (anyhow!("{} is not recorded", o.variable), 0))
             })
             .collect::<std::result::Result<_, _>>()?;
-        let mut master = sys.instantiate().map_err(|e| (e, 0))?;
+        let mut master = crate::host::instantiate(&sys).map_err(|e| (e, 0))?;
         let result = master
             .run(|_, t, values| {
                 for (acc, &i) in accs.iter_mut().zip(&index) {
