@@ -73,9 +73,10 @@ enum Command {
         #[arg(long)]
         step: Option<f64>,
     },
-    /// Sweep FMU parameters over a grid (and seeds): one run per case with the statistics of
-    /// chosen outputs, DIR/grid.csv and DIR/cases/<case>.json, resumable, in parallel or as a
-    /// Slurm array job (docs/sweeps.md). Exit status 3: some cases failed or did not converge.
+    /// Sweep FMU or system-level parameters over a grid (and seeds): one run per case with the
+    /// statistics of chosen outputs, DIR/grid.csv and DIR/cases/<case>.json, resumable, in
+    /// parallel or as a Slurm array job (docs/sweeps.md). Exit status 3: some cases failed or
+    /// did not converge.
     Sweep {
         /// Sweep description (JSON).
         spec: PathBuf,

@@ -345,17 +345,7 @@ impl Slave for Isolated {
     fn get_integer(&mut self, vr: &[u32], values: &mut [i32]) -> Result<()> {
         self.out.start(p::GET_INT).u32s(vr);
         self.call("fmi2GetInteger")?;
-        let v = self.results()?.i32s()?;
-        if v.len() != values.len() {
-            bail!(
-                "{}: its host answered {} values for {}",
-                self.name,
-                v.len(),
-                values.len()
-            );
-        }
-        values.copy_from_slice(&v);
-        Ok(())
+        self.results()?.i32s_into(values)
     }
     fn set_boolean(&mut self, vr: &[u32], values: &[bool]) -> Result<()> {
         self.out.start(p::SET_BOOL).u32s(vr).bools(values);
@@ -364,17 +354,7 @@ impl Slave for Isolated {
     fn get_boolean(&mut self, vr: &[u32], values: &mut [bool]) -> Result<()> {
         self.out.start(p::GET_BOOL).u32s(vr);
         self.call("fmi2GetBoolean")?;
-        let v = self.results()?.bools()?;
-        if v.len() != values.len() {
-            bail!(
-                "{}: its host answered {} values for {}",
-                self.name,
-                v.len(),
-                values.len()
-            );
-        }
-        values.copy_from_slice(&v);
-        Ok(())
+        self.results()?.bools_into(values)
     }
     fn do_step(&mut self, t: f64, h: f64) -> Result<()> {
         self.time = Some(t);

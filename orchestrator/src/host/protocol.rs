@@ -220,10 +220,20 @@ impl<'a> In<'a> {
     pub fn i32s(&mut self) -> Result<Vec<i32>> {
         Ok(self.u32s()?.into_iter().map(|v| v as i32).collect())
     }
-    /// An f64 array into `out`, whose length it must have.
+    /// An i32 array into `out`, whose length it must have.
+    pub fn i32s_into(&mut self, out: &mut [i32]) -> Result<()> {
+        fill(&self.i32s()?, out)
+    }
+    /// A bool array into `out`, whose length it must have.
+    pub fn bools_into(&mut self, out: &mut [bool]) -> Result<()> {
+        fill(&self.bools()?, out)
+    }
+    /// An f64 array into `out`, whose length it must have (read in place: the Real values of
+    /// every step cross here).
     pub fn f64s_into(&mut self, out: &mut [f64]) -> Result<()> {
-        if self.len()? != out.len() {
-            bail!("an array of the wrong length from the other side of the pipe");
+        let n = self.len()?;
+        if n != out.len() {
+            bail!(wrong_length(n, out.len()));
         }
         let b = self.take(out.len() * 8)?;
         for (o, c) in out.iter_mut().zip(b.chunks_exact(8)) {
@@ -263,4 +273,17 @@ impl<'a> In<'a> {
             },
         })
     }
+}
+
+fn wrong_length(got: usize, asked: usize) -> String {
+    format!("the other side of the pipe sent {got} values where {asked} were asked for")
+}
+
+/// Copies `v` into `out`, whose length it must have.
+fn fill<T: Copy>(v: &[T], out: &mut [T]) -> Result<()> {
+    if v.len() != out.len() {
+        bail!(wrong_length(v.len(), out.len()));
+    }
+    out.copy_from_slice(v);
+    Ok(())
 }
