@@ -9,7 +9,8 @@ use crate::plot::{Chart, Series};
 use crate::report::{self, shown};
 use crate::results::Table;
 use crate::sweep::{CaseResult, Sweep};
-use anyhow::{Result, anyhow};
+use crate::tasks::{Collected, Kind, Task, TaskStatus};
+use anyhow::{Context, Result, anyhow};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -318,25 +319,190 @@ pub fn quasi_static(
     Ok(())
 }
 
-/// Runs a sweep (`crosswind sweep`): the grid, grid.csv and its plots, the critical speeds and
-/// their files; a line per stopped case and per critical speed on `out`, failed cases on stderr.
-pub fn sweep(out: &mut dyn Write, file: &Path, progress: bool) -> Result<()> {
+/// What `crosswind sweep` does with its plan of tasks (docs/sweep.md).
+#[derive(Clone, Debug, PartialEq)]
+pub enum SweepMode {
+    /// Runs every task not finished before, then merges (the default).
+    All,
+    /// Writes `<output>/plan.jsonl` only.
+    Plan,
+    /// Runs task I of the plan and writes its record only.
+    Case(usize),
+    /// Collects the finished tasks into the tables and plots, lists the missing and failed
+    /// ones; an error if any is missing.
+    Merge,
+    /// Writes the Slurm array job, its merge job and submit.sh: the time limit of one task
+    /// (None: from a case run before) and its memory.
+    Slurm {
+        /// `--time`.
+        time: Option<String>,
+        /// `--mem`.
+        mem: String,
+    },
+}
+
+/// Runs a sweep (`crosswind sweep`) in one of its modes. The default runs the grid cases, then
+/// the bisection chains, then writes grid.csv and its plots, the critical speeds and their
+/// files, with a line per stopped case and per critical speed on `out` and failed cases on
+/// stderr. Returns the number of failed tasks (of the one task with `--case`, of the plan with
+/// `--merge`; a local run counts failed grid cases as results and returns 0).
+pub fn sweep(out: &mut dyn Write, file: &Path, progress: bool, mode: SweepMode) -> Result<usize> {
     let sw = Sweep::load(file)?;
-    if let Some(seeds) = sw.seed_spec() {
-        writeln!(
-            out,
-            "crosswind: {} Monte-Carlo samples per case ({} drawn independently)",
-            seeds.count,
-            seeds.targets().join(", ")
-        )?;
+    let tasks = sw.tasks()?;
+    match mode {
+        SweepMode::Plan => {
+            let path = sw.write_plan(&tasks)?;
+            let chains = tasks.iter().filter(|t| t.kind == Kind::Chain).count();
+            writeln!(
+                out,
+                "crosswind: {} tasks ({} grid cases, {chains} bisection chains) -> {}",
+                tasks.len(),
+                tasks.len() - chains,
+                path.display()
+            )?;
+            Ok(0)
+        }
+        SweepMode::Case(i) => {
+            let task = sw.task(&tasks, i)?;
+            let (r, reused) = sw.run_task(&task)?;
+            match r.status {
+                TaskStatus::Ok if reused => writeln!(
+                    out,
+                    "crosswind: task {i} ({}): reused (it ran in {:.3} s)",
+                    task.label(),
+                    r.wall_time
+                )?,
+                TaskStatus::Ok => writeln!(
+                    out,
+                    "crosswind: task {i} ({}): done in {:.3} s",
+                    task.label(),
+                    r.wall_time
+                )?,
+                TaskStatus::Failed => writeln!(
+                    out,
+                    "crosswind: task {i} ({}): failed: {}",
+                    task.label(),
+                    r.error.as_deref().unwrap_or("")
+                )?,
+            }
+            Ok(usize::from(r.status == TaskStatus::Failed))
+        }
+        SweepMode::Slurm { time, mem } => {
+            std::fs::create_dir_all(&sw.out)
+                .with_context(|| format!("cannot create {}", sw.out.display()))?;
+            sw.write_plan(&tasks)?;
+            let (time, time_source) =
+                cosim::sweep::slurm::choose_time(time.as_deref(), sw.measured_task_time());
+            let q = cosim::sweep::slurm::sh;
+            let exe = cosim::sweep::slurm::program()?;
+            let spec = cosim::sweep::slurm::absolute(file)?;
+            let n = tasks.len();
+            let chains = tasks.iter().filter(|t| t.kind == Kind::Chain).count();
+            let job = cosim::sweep::slurm::ArrayJob {
+                name: "crosswind-sweep".into(),
+                tasks: n,
+                unit: "task".into(),
+                mem: mem.clone(),
+                time,
+                time_source,
+                task_comment: format!(
+                    "# One task per grid case ({}) and per bisection chain ({chains}, its runs in\n\
+                     # sequence); each writes its own files in the output folder; a task finished\n\
+                     # before with the same fingerprint is not rerun.\n",
+                    n - chains
+                ),
+                task_command: format!(
+                    "{} sweep {} --case \"$SLURM_ARRAY_TASK_ID\" --quiet",
+                    q(&exe),
+                    q(&spec)
+                ),
+                merge_comment: "# Writes grid.csv, samples.csv, critical.csv, critical_seeds.csv and the plots\n\
+                                # from the tasks' files; lists the failed and missing tasks (exit status 1\n\
+                                # if any is missing, 3 if any failed).\n"
+                    .into(),
+                merge_command: format!("{} sweep {} --merge", q(&exe), q(&spec)),
+            };
+            let f = cosim::sweep::slurm::write_array(&sw.out, &job)?;
+            for w in &f.warnings {
+                writeln!(out, "crosswind: warning: {w}")?;
+            }
+            writeln!(
+                out,
+                "crosswind: {n} tasks ({} grid cases, {chains} bisection chains); time limit per task {} ({}), memory {mem}",
+                n - chains,
+                f.time,
+                f.time_source
+            )?;
+            writeln!(
+                out,
+                "sbatch --parsable {}    # prints the array job id J\nsbatch --dependency=afterany:J {}\n# or both: {}",
+                f.array.display(),
+                f.merge.display(),
+                f.submit.display()
+            )?;
+            Ok(0)
+        }
+        SweepMode::All => {
+            if let Some(seeds) = sw.seed_spec() {
+                writeln!(
+                    out,
+                    "crosswind: {} Monte-Carlo samples per case ({} drawn independently)",
+                    seeds.count,
+                    seeds.targets().join(", ")
+                )?;
+            }
+            // The chains after the grid: they reuse the grid's cases at their ends.
+            let (grid, chains): (Vec<Task>, Vec<Task>) =
+                tasks.iter().cloned().partition(|t| t.kind == Kind::Case);
+            sw.run_tasks(&grid, progress, "grid cases")?;
+            sw.run_tasks(&chains, progress, "critical searches")?;
+            report_sweep(out, &sw, &tasks, &sw.collect(&tasks))?;
+            Ok(0)
+        }
+        SweepMode::Merge => {
+            let c = sw.collect(&tasks);
+            report_sweep(out, &sw, &tasks, &c)?;
+            writeln!(
+                out,
+                "crosswind: {} tasks: {} finished, {} failed, {} missing",
+                c.total,
+                c.total - c.failed.len() - c.missing.len(),
+                c.failed.len(),
+                c.missing.len()
+            )?;
+            for (i, name, e) in &c.failed {
+                writeln!(out, "  failed  task {i} ({name}): {e}")?;
+            }
+            for (i, name, e) in &c.missing {
+                writeln!(out, "  missing task {i} ({name}): {e}")?;
+            }
+            if !c.missing.is_empty() {
+                return Err(anyhow!(
+                    "{} of {} tasks missing in {} (run them with --case I, or run the sweep again); \
+                     the tables and plots above are of the finished ones",
+                    c.missing.len(),
+                    c.total,
+                    sw.out.display()
+                ));
+            }
+            Ok(c.failed.len())
+        }
     }
-    let results = sw.run_grid(progress)?;
-    let (ok, failed): (Vec<_>, Vec<_>) = results.into_iter().partition(Result::is_ok);
-    let ok: Vec<CaseResult> = ok.into_iter().map(Result::unwrap).collect();
+}
+
+/// The report of the collected tasks: grid.csv and its plots, the critical speeds and their
+/// files, a line per stopped case and per critical speed on `out`, failed cases on stderr.
+fn report_sweep(out: &mut dyn Write, sw: &Sweep, tasks: &[Task], c: &Collected) -> Result<()> {
+    let ok = &c.grid;
+    let failed: Vec<&(usize, String, String)> = c
+        .failed
+        .iter()
+        .filter(|f| tasks.get(f.0).is_some_and(|t| t.kind == Kind::Case))
+        .collect();
     for f in &failed {
         eprintln!(
             "crosswind: case failed (no usable history): {}",
-            f.as_ref().unwrap_err().lines().next().unwrap_or("")
+            f.2.lines().next().unwrap_or("")
         );
     }
     for r in ok.iter().filter(|r| r.stopped.is_some()) {
@@ -344,11 +510,11 @@ pub fn sweep(out: &mut dyn Write, file: &Path, progress: bool) -> Result<()> {
         writeln!(
             out,
             "crosswind: {}: {}",
-            report::case_label(&sw, &r.parameters),
+            report::case_label(sw, &r.parameters),
             report::readable_stop(st.at, &st.error)
         )?;
     }
-    let grid = report::write_grid(&sw, &ok)?;
+    let grid = report::write_grid(sw, ok)?;
     writeln!(
         out,
         "crosswind: {} cases, {} failed; table {}",
@@ -356,13 +522,13 @@ pub fn sweep(out: &mut dyn Write, file: &Path, progress: bool) -> Result<()> {
         failed.len(),
         grid.display()
     )?;
-    report::plot_grid(&sw, &ok)?;
-    let crit = sw.run_critical(progress)?;
+    report::plot_grid(sw, ok)?;
+    let crit = &c.critical;
     if let Some(spec) = &sw.spec.critical {
-        let summaries = report::critical_summaries(&sw, &crit);
+        let summaries = report::critical_summaries(sw, crit);
         let unit = spec.axis.unit.clone().unwrap_or_default();
         for s in &summaries {
-            let label = report::point_label(&sw, &s.point, Some(&spec.axis));
+            let label = report::point_label(sw, &s.point, Some(&spec.axis));
             let value = match (&s.speeds, sw.seed_spec().is_some()) {
                 (None, _) => "no result".to_string(),
                 (Some(v), true) => format!(
@@ -384,7 +550,7 @@ pub fn sweep(out: &mut dyn Write, file: &Path, progress: bool) -> Result<()> {
                 spec.axis.label, s.key
             )?;
         }
-        for p in report::write_critical(&sw, &crit)? {
+        for p in report::write_critical(sw, crit)? {
             writeln!(out, "crosswind: wrote {}", p.display())?;
         }
     }

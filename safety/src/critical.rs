@@ -2,7 +2,7 @@
 //! limit, found by bisection between a safe and an unsafe speed (not read off a grid).
 
 /// Result of a bisection.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Critical {
     /// Critical speed (midpoint of the last bracket), m/s; `None` when even `hi` is safe.
     pub speed: Option<f64>,
@@ -17,7 +17,7 @@ pub struct Critical {
 }
 
 /// Outcome of a critical-speed search.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Status {
     /// Bracketed to the tolerance.
     Found,

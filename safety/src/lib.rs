@@ -22,6 +22,7 @@ pub mod results;
 pub mod sperling;
 pub mod stats;
 pub mod sweep;
+pub mod tasks;
 pub mod units;
 
 pub use indices::{Evaluation, IndexValue, Limits, Signals, evaluate};

@@ -11,12 +11,11 @@ use crate::indices::{Evaluation, Limits, Options, evaluate};
 use crate::results::Table;
 use anyhow::{Context, Result, anyhow, bail};
 use cosim::observe::Series;
+use cosim::sweep::engine::{self, Fnv1a};
 use cosim::system::{Overrides, ParamValue, System, SystemFile};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 
 /// One swept quantity: the same value is written into every target (`<instance>.<variable>`);
 /// `values` or `range` give its values in the targets' units, `scale` converts the value shown
@@ -414,22 +413,7 @@ fn fingerprint(base_file: &Path, base: &SystemFile, spec: &SweepSpec) -> Result<
             .with_context(|| format!("instance {name}: reading {}", path.display()))?;
         eat(&bytes);
     }
-    Ok(format!("{:016x}", fnv.0))
-}
-
-/// FNV-1a, 64 bit: stable across platforms and Rust versions (std's hasher is not), so the
-/// fingerprints and case names it makes stay valid between builds.
-struct Fnv1a(u64);
-
-impl Fnv1a {
-    fn new() -> Self {
-        Fnv1a(0xcbf2_9ce4_8422_2325)
-    }
-    fn eat(&mut self, bytes: &[u8]) {
-        for b in bytes {
-            self.0 = (self.0 ^ u64::from(*b)).wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
+    Ok(fnv.hex())
 }
 
 /// A stable file name for a case: its targets and values, readable while short. File systems
@@ -443,7 +427,7 @@ pub fn case_id(case: &Case) -> String {
     }
     let mut h = Fnv1a::new();
     h.eat(s.as_bytes());
-    let h = h.0;
+    let h = h.value();
     let mut cut = MAX - 17;
     while !s.is_char_boundary(cut) {
         cut -= 1;
@@ -693,10 +677,9 @@ impl Sweep {
             stopped,
             fingerprint: self.fingerprint.clone(),
         };
-        // Written atomically so that an interrupted write is never taken for a finished case.
-        let tmp = dir.join(format!("{id}.json.part"));
-        std::fs::write(&tmp, serde_json::to_string_pretty(&r)?)?;
-        std::fs::rename(&tmp, &json)?;
+        // Written atomically so that an interrupted write is never taken for a finished case,
+        // through a temporary file of its own: two searches may finish the same case at once.
+        engine::write_atomic(&json, serde_json::to_string_pretty(&r)?.as_bytes())?;
         Ok(r)
     }
 
@@ -761,15 +744,9 @@ impl Sweep {
         ))
     }
 
-    fn pool(&self) -> Result<rayon::ThreadPool> {
-        let n = self.spec.jobs.unwrap_or_else(|| {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
-        });
-        Ok(rayon::ThreadPoolBuilder::new()
-            .num_threads(n.max(1))
-            .build()?)
+    /// Parallel cases: the spec's `jobs`, else the number of cores.
+    pub fn jobs(&self) -> usize {
+        self.spec.jobs.unwrap_or_else(engine::default_jobs).max(1)
     }
 
     /// Runs every grid case in parallel with a progress bar; failed cases are reported, not
@@ -780,109 +757,64 @@ impl Sweep {
             .iter()
             .flat_map(|p| self.samples_of(p).into_iter().map(|(_, c)| c))
             .collect();
-        let bar = progress_bar(cases.len() as u64, progress, "grid cases");
-        let out = self.pool()?.install(|| {
-            cases
-                .par_iter()
-                .map(|c| {
-                    let r = self
-                        .run_case(c)
-                        .map_err(|e| format!("{}: {e:#}", case_id(c)));
-                    bar.inc(1);
-                    r
-                })
-                .collect()
-        });
+        let bar = engine::progress_bar(cases.len() as u64, progress, "grid cases");
+        let out = engine::run_parallel(self.jobs(), &cases, &bar, |c| {
+            self.run_case(c)
+                .map_err(|e| format!("{}: {e:#}", case_id(c)))
+        })?;
         bar.finish_and_clear();
         Ok(out)
     }
 
     /// For each point of the grid (the critical axis's targets excluded), the critical value of
     /// the critical axis per index, by bisection; with seeds, one bisection per sample, each
-    /// with that sample's seeds throughout.
+    /// with that sample's seeds throughout. These are the plan's chain tasks
+    /// ([`Sweep::tasks`]), run here in parallel (a chain finished before is reused).
     pub fn run_critical(&self, progress: bool) -> Result<Vec<CriticalResult>> {
-        let Some(crit) = &self.spec.critical else {
-            return Ok(vec![]);
-        };
-        let mut points = self.grid_cases()?;
-        for p in &mut points {
-            for t in &crit.axis.targets {
-                p.remove(t);
-            }
-        }
-        points.dedup();
-        let keys: Vec<Option<String>> = if crit.indices.is_empty() {
-            vec![None]
-        } else {
-            crit.indices.iter().cloned().map(Some).collect()
-        };
-        let mut jobs: Vec<(Case, Option<u64>, Case, Option<String>)> = Vec::new();
-        for p in &points {
-            for (k, c) in self.samples_of(p) {
-                for key in &keys {
-                    jobs.push((p.clone(), k, c.clone(), key.clone()));
+        let chains: Vec<_> = self
+            .tasks()?
+            .into_iter()
+            .filter(|t| t.kind == crate::tasks::Kind::Chain)
+            .collect();
+        self.run_tasks(&chains, progress, "critical searches")?;
+        Ok(self.collect(&chains).critical)
+    }
+
+    /// One bisection chain: the critical value of the critical axis for the case `base`
+    /// (every parameter but the bisected one) and index `key` (None: the first of any kind),
+    /// its runs made in sequence. A run that fails ends the search as `Failed`.
+    pub fn run_chain(&self, base: &Case, key: Option<&str>) -> Result<crate::critical::Critical> {
+        let crit = self
+            .spec
+            .critical
+            .as_ref()
+            .ok_or_else(|| anyhow!("{}: no `critical` search", self.file.display()))?;
+        let r = crate::critical::bisect(
+            |u| {
+                let mut case = base.clone();
+                for t in &crit.axis.targets {
+                    case.insert(t.clone(), u);
                 }
-            }
-        }
-        let bar = progress_bar(jobs.len() as u64, progress, "critical searches");
-        let results: Mutex<Vec<CriticalResult>> = Mutex::new(Vec::new());
-        self.pool()?.install(|| {
-            jobs.par_iter().for_each(|(point, sample, base, key)| {
-                let r = crate::critical::bisect(
-                    |u| {
-                        let mut case = base.clone();
-                        for t in &crit.axis.targets {
-                            case.insert(t.clone(), u);
-                        }
-                        // A run that stops counts as beyond the limit (CaseResult::beyond);
-                        // the reason goes to critical.csv.
-                        // A run that fails without a usable history is no verdict on the
-                        // index: the search at this point ends as Failed.
-                        match self.run_case(&case) {
-                            Ok(r) => Ok(r.beyond(key.as_deref())),
-                            Err(e) => Err(format!("run failed at {u}: {}", first_line(&e))),
-                        }
-                    },
-                    crit.lo,
-                    crit.hi,
-                    crit.tolerance,
-                );
-                let critical = r.unwrap_or_else(|e| crate::critical::Critical {
-                    speed: None,
-                    index: Some(e),
-                    bracket: (crit.lo, crit.hi),
-                    evaluations: 0,
-                    status: crate::critical::Status::Failed,
-                });
-                let seeds = self
-                    .seed_spec()
-                    .map(|s| {
-                        s.targets()
-                            .into_iter()
-                            .filter_map(|t| base.get(&t).map(|v| (t, *v as i32)))
-                            .collect()
-                    })
-                    .unwrap_or_default();
-                results.lock().unwrap().push(CriticalResult {
-                    point: point.clone(),
-                    key: key.clone().unwrap_or_else(|| FIRST_INDEX.to_string()),
-                    sample: *sample,
-                    seeds,
-                    critical,
-                });
-                bar.inc(1);
-            })
-        });
-        bar.finish_and_clear();
-        let mut r = results.into_inner().unwrap();
-        r.sort_by(|a, b| {
-            a.point
-                .partial_cmp(&b.point)
-                .unwrap_or(std::cmp::Ordering::Equal)
-                .then(a.key.cmp(&b.key))
-                .then(a.sample.cmp(&b.sample))
-        });
-        Ok(r)
+                // A run that stops counts as beyond the limit (CaseResult::beyond);
+                // the reason goes to critical.csv.
+                // A run that fails without a usable history is no verdict on the
+                // index: the search at this point ends as Failed.
+                match self.run_case(&case) {
+                    Ok(r) => Ok(r.beyond(key)),
+                    Err(e) => Err(format!("run failed at {u}: {}", first_line(&e))),
+                }
+            },
+            crit.lo,
+            crit.hi,
+            crit.tolerance,
+        );
+        Ok(r.unwrap_or_else(|e| crate::critical::Critical {
+            speed: None,
+            index: Some(e),
+            bracket: (crit.lo, crit.hi),
+            evaluations: 0,
+            status: crate::critical::Status::Failed,
+        }))
     }
 
     /// Display value of a case's parameter on an axis.
@@ -906,19 +838,6 @@ fn first_line(e: &anyhow::Error) -> String {
         .collect::<Vec<_>>()
         .join(": ")
         .replace(',', ";")
-}
-
-fn progress_bar(n: u64, show: bool, what: &str) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(n);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(&format!(
-        "{{bar:40}} {{pos}}/{{len}} {what}, elapsed {{elapsed}}, eta {{eta}}"
-    )) {
-        bar.set_style(style);
-    }
-    bar
 }
 
 #[cfg(test)]

@@ -4,24 +4,27 @@
 //!
 //! - [`spec`]: the sweep file and its axes;
 //! - [`stats`]: the per-output statistics;
-//! - [`slurm`]: the batch scripts of an array job and its merge.
+//! - [`slurm`]: the batch scripts of an array job and its merge;
+//! - [`engine`]: what any sweep built on this crate reuses (hashes, the results folder of
+//!   atomically written files, the plan file, the job pool and progress bar).
 //!
 //! docs/sweeps.md describes the format and the files.
 
+pub mod engine;
 pub mod slurm;
 pub mod spec;
 pub mod stats;
 
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::model_description::Causality;
 use crate::system::{OutputSpec, Overrides, ParamValue, System, SystemFile, split_name};
+use engine::Fnv1a;
+use engine::write_atomic;
 use spec::{Axis, Output, SweepSpec, field_err};
 use stats::Accumulator;
 
@@ -162,24 +165,6 @@ impl Summary {
             let _ = write!(f, "\n  missing case {i} ({c}): {e}");
         }
         f
-    }
-}
-
-/// FNV-1a, 64 bit: stable across platforms and Rust versions (std's hasher is not), so the
-/// fingerprints and case names stay valid between builds.
-struct Fnv1a(u64);
-
-impl Fnv1a {
-    fn new() -> Self {
-        Fnv1a(0xcbf2_9ce4_8422_2325)
-    }
-    fn eat(&mut self, bytes: &[u8]) {
-        for b in bytes {
-            self.0 = (self.0 ^ u64::from(*b)).wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    fn hex(&self) -> String {
-        format!("{:016x}", self.0)
     }
 }
 
@@ -479,27 +464,20 @@ impl Sweep {
             })
             .collect();
         let jobs = if self.single_instance { 1 } else { jobs.max(1) };
-        let bar = progress_bar(todo.len() as u64, progress);
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build()?;
-        let written: Vec<Result<()>> = pool.install(|| {
-            todo.par_iter()
-                .map(|c| {
-                    let r = self.run_case(c);
-                    if r.status != Status::Ok {
-                        bar.println(format!(
-                            "case {} ({}): {}: {}",
-                            c.index,
-                            c.case,
-                            r.status.name(),
-                            r.error.as_deref().unwrap_or("")
-                        ));
-                    }
-                    let w = write_record(dir, &r);
-                    bar.inc(1);
-                    w
-                })
-                .collect()
-        });
+        let bar = engine::progress_bar(todo.len() as u64, progress, "cases");
+        let written: Vec<Result<()>> = engine::run_parallel(jobs, &todo, &bar, |c| {
+            let r = self.run_case(c);
+            if r.status != Status::Ok {
+                bar.println(format!(
+                    "case {} ({}): {}: {}",
+                    c.index,
+                    c.case,
+                    r.status.name(),
+                    r.error.as_deref().unwrap_or("")
+                ));
+            }
+            write_record(dir, &r)
+        })?;
         bar.finish_and_clear();
         for w in written {
             w?;
@@ -699,28 +677,6 @@ fn write_record(dir: &Path, r: &CaseRecord) -> Result<()> {
     write_atomic(&case_path(dir, &r.case), text.as_bytes())
 }
 
-/// Writes `bytes` to a temporary file beside `path` and renames it into place, so that a
-/// reader (a merge, a resumed sweep, another array task) sees the old file or the whole new
-/// one, never a part.
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".sweep-")
-        .suffix(".part")
-        .tempfile_in(dir)
-        .with_context(|| format!("cannot write in {}", dir.display()))?;
-    tmp.write_all(bytes)
-        .and_then(|()| tmp.flush())
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    tmp.persist(path)
-        .with_context(|| format!("cannot rename into {}", path.display()))?;
-    Ok(())
-}
-
 /// The error chain on one line (for grid.csv and the summary).
 fn one_line(e: &anyhow::Error) -> String {
     format!("{e:#}")
@@ -729,17 +685,4 @@ fn one_line(e: &anyhow::Error) -> String {
         .filter(|l| !l.is_empty())
         .collect::<Vec<_>>()
         .join(" | ")
-}
-
-fn progress_bar(n: u64, show: bool) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(n);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(
-        "{bar:40} {pos}/{len} cases, elapsed {elapsed}, eta {eta}",
-    ) {
-        bar.set_style(style);
-    }
-    bar
 }

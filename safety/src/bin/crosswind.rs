@@ -6,7 +6,7 @@
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use safety::commands;
+use safety::commands::{self, SweepMode};
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -112,9 +112,31 @@ enum Command {
         reference: Option<PathBuf>,
     },
     /// Runs a sweep specification: the grid, the critical speeds, CSV tables and SVG plots.
+    /// Its tasks (every grid case, every bisection chain) can also be planned, run one by one
+    /// and merged, or submitted as a Slurm array job (docs/sweep.md, docs/cluster.md). Exit
+    /// status 3: with --case, the task failed; with --merge, some task failed (1: some missing).
     Sweep {
         /// Sweep specification (JSON; see docs/sweep.md).
         spec: PathBuf,
+        /// Only write the task list, <output>/plan.jsonl.
+        #[arg(long, conflicts_with_all = ["case", "merge", "slurm"])]
+        plan: bool,
+        /// Run task I of the plan (0-based) and write its files only.
+        #[arg(long, value_name = "I", conflicts_with_all = ["merge", "slurm"])]
+        case: Option<usize>,
+        /// Collect the finished tasks into the tables and plots; list the missing and failed.
+        #[arg(long, conflicts_with = "slurm")]
+        merge: bool,
+        /// Write <output>/sweep.sbatch (an array job, one task per index), merge.sbatch and
+        /// submit.sh.
+        #[arg(long)]
+        slurm: bool,
+        /// Time limit of one array task (Slurm format; default: from a case run before).
+        #[arg(long, requires = "slurm")]
+        time: Option<String>,
+        /// Memory of one array task (Slurm format).
+        #[arg(long, requires = "slurm", default_value = "1G")]
+        mem: String,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -146,7 +168,31 @@ fn run(cli: Cli) -> Result<()> {
             skip,
             reference,
         } => commands::compare(out, &runs, &vehicle, &bridge, skip, reference.as_deref()),
-        Command::Sweep { spec, quiet } => commands::sweep(out, &spec, !quiet),
+        Command::Sweep {
+            spec,
+            plan,
+            case,
+            merge,
+            slurm,
+            time,
+            mem,
+            quiet,
+        } => {
+            let mode = match (plan, case, merge, slurm) {
+                (true, ..) => SweepMode::Plan,
+                (_, Some(i), ..) => SweepMode::Case(i),
+                (_, _, true, _) => SweepMode::Merge,
+                (.., true) => SweepMode::Slurm { time, mem },
+                _ => SweepMode::All,
+            };
+            let local = mode == SweepMode::All;
+            let failed = commands::sweep(out, &spec, !quiet, mode)?;
+            if failed > 0 && !local {
+                // A failed task is a result, not an error; Slurm's accounting sees it.
+                std::process::exit(3);
+            }
+            Ok(())
+        }
         Command::SweepTable { spec, reference } => {
             commands::sweep_table(out, &spec, reference.as_deref())
         }

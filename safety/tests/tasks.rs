@@ -1,0 +1,154 @@
+//! `crosswind sweep` as tasks: a local run and `--plan`, every `--case I`, `--merge` give the
+//! same files byte for byte; a merge of a partial set names what is missing; a finished case or
+//! chain is reused; a changed search reruns its chains. On the high-pier system cut to 0.2 s
+//! (one train speed, two wind speeds, one Monte-Carlo sample, one bisection chain of three
+//! runs): about 10 s on two cores.
+
+use safety::commands::{SweepMode, sweep};
+use safety::sweep::Sweep;
+use safety::tasks::{Kind, Task};
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn spec(dir: &Path, output: &str, tolerance: f64) -> PathBuf {
+    let spec = serde_json::json!({
+        "system": root().join("examples/high_pier_8ms_80kmh.json"),
+        "output": output,
+        "grid": [
+            {"label": "train speed", "targets": ["vehicle.speed", "track.speed"],
+             "values": [22.222222], "scale": 3.6, "unit": "km/h"},
+            {"label": "wind speed", "targets": ["wind.U_ref"], "values": [0.0, 40.0], "unit": "m/s"}
+        ],
+        "critical": {
+            "axis": {"label": "wind speed", "targets": ["wind.U_ref"], "unit": "m/s"},
+            "lo": 0.0, "hi": 40.0, "tolerance": tolerance, "indices": []
+        },
+        "analysis": {"options": {"accel_cutoff": 10.0, "duration": 0.002, "skip": 0.0}},
+        "stop": 0.2,
+        "seeds": 1,
+        "jobs": 2
+    });
+    let file = dir.join(format!("{output}.json"));
+    std::fs::write(&file, spec.to_string()).unwrap();
+    file
+}
+
+fn run(file: &Path, mode: SweepMode) -> (anyhow::Result<usize>, String) {
+    let mut out = Vec::new();
+    let r = sweep(&mut out, file, false, mode);
+    (r, String::from_utf8(out).unwrap())
+}
+
+fn read(p: PathBuf) -> String {
+    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn plan_cases_and_merge_equal_the_local_run_and_finished_tasks_are_reused() {
+    for f in ["wind", "vehicle", "track", "bridge"] {
+        let fmu = root().join(format!("target/fmus/{f}.fmu"));
+        assert!(
+            fmu.exists(),
+            "{} missing: run `cargo xtask package`",
+            fmu.display()
+        );
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let local = spec(dir.path(), "local", 20.0);
+    let split = spec(dir.path(), "split", 20.0);
+
+    let (r, text) = run(&local, SweepMode::All);
+    assert_eq!(r.unwrap(), 0, "{text}");
+
+    let (r, text) = run(&split, SweepMode::Plan);
+    assert_eq!(r.unwrap(), 0);
+    assert!(
+        text.contains("3 tasks (2 grid cases, 1 bisection chains)"),
+        "{text}"
+    );
+    let plan: Vec<Task> = read(dir.path().join("split/plan.jsonl"))
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let kinds: Vec<Kind> = plan.iter().map(|t| t.kind).collect();
+    assert_eq!(kinds, [Kind::Case, Kind::Case, Kind::Chain]);
+    assert_eq!(plan[2].parameters.get("wind.U_ref"), None, "{:?}", plan[2]);
+    assert_eq!(plan[2].sample, Some(1));
+
+    // A merge of a partial set writes what is there and names every missing task.
+    assert_eq!(run(&split, SweepMode::Case(0)).0.unwrap(), 0);
+    let (r, text) = run(&split, SweepMode::Merge);
+    let e = format!("{:#}", r.unwrap_err());
+    assert!(e.contains("2 of 3 tasks missing"), "{e}");
+    assert!(text.contains("1 finished, 0 failed, 2 missing"), "{text}");
+    for i in [1, 2] {
+        assert!(text.contains(&format!("missing task {i} (")), "{text}");
+    }
+    assert!(!text.contains("missing task 0"), "{text}");
+    assert!(run(&split, SweepMode::Case(3)).0.is_err());
+
+    for i in 1..3 {
+        let (r, text) = run(&split, SweepMode::Case(i));
+        assert_eq!(r.unwrap(), 0, "{text}");
+        assert!(text.contains(": done in "), "task {i}: {text}");
+    }
+    let (r, text) = run(&split, SweepMode::Merge);
+    assert_eq!(r.unwrap(), 0, "{text}");
+    assert!(
+        text.contains("3 tasks: 3 finished, 0 failed, 0 missing"),
+        "{text}"
+    );
+    for f in [
+        "grid.csv",
+        "samples.csv",
+        "critical.csv",
+        "critical_seeds.csv",
+        "safety_zone.svg",
+    ] {
+        let (a, b) = (
+            read(dir.path().join("local").join(f)),
+            read(dir.path().join("split").join(f)),
+        );
+        assert_eq!(a, b, "{f} differs between the local run and the merge");
+    }
+    let seeds = read(dir.path().join("split/critical_seeds.csv"));
+    assert!(seeds.lines().nth(1).unwrap().contains(",found,"), "{seeds}");
+
+    // Resume: the chain's record and the cases' files are read back, not rewritten.
+    let sw = Sweep::load(&split).unwrap();
+    let chain = sw.task_store().path(&plan[2].task);
+    let cases = dir.path().join("split/cases");
+    let snapshot = |p: &Path| -> Vec<(PathBuf, String)> {
+        let mut v: Vec<_> = std::fs::read_dir(p)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .map(|p| (p.clone(), read(p)))
+            .collect();
+        v.sort();
+        v
+    };
+    let (chain_before, cases_before) = (read(chain.clone()), snapshot(&cases));
+    // 0 and 40 m/s, and the chain's 20 m/s: CSV, its sidecar and the case's JSON each.
+    assert_eq!(cases_before.len(), 9, "{cases_before:?}");
+    let (r, text) = run(&split, SweepMode::Case(2));
+    assert_eq!(r.unwrap(), 0);
+    assert!(text.contains(": reused (it ran in "), "{text}");
+    let (r, text) = run(&split, SweepMode::All);
+    assert_eq!(r.unwrap(), 0, "{text}");
+    assert_eq!(read(chain.clone()), chain_before);
+    assert_eq!(snapshot(&cases), cases_before);
+
+    // Another search (a finer tolerance) is another chain: not reused, its cases still are.
+    let finer = spec(dir.path(), "split", 10.0);
+    let sw = Sweep::load(&finer).unwrap();
+    let tasks = sw.tasks().unwrap();
+    let why = sw.task_result(&tasks[2]).unwrap_err();
+    assert!(why.contains("computed with another"), "{why}");
+    assert!(sw.task_result(&tasks[0]).is_ok());
+}
