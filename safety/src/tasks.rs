@@ -222,12 +222,12 @@ impl Sweep {
         let r = match task.kind {
             Kind::Case => {
                 if let Some(c) = self.cached(&task.parameters) {
-                    if self
-                        .task_result(task)
-                        .is_ok_and(|r| r.status == TaskStatus::Ok)
+                    if let Ok(r) = self.task_result(task)
+                        && r.status == TaskStatus::Ok
                     {
-                        return Ok((self.task_result(task).expect("just read"), true));
+                        return Ok((r, true));
                     }
+                    // Run by a chain that needed the same case: its record is written now.
                     let mut r = record(TaskStatus::Ok, None, None);
                     r.wall_time = c.seconds;
                     self.task_store().write(&task.task, &r)?;
