@@ -152,3 +152,50 @@ fn plan_cases_and_merge_equal_the_local_run_and_finished_tasks_are_reused() {
     assert!(why.contains("computed with another"), "{why}");
     assert!(sw.task_result(&tasks[0]).is_ok());
 }
+
+/// A grid case whose run fails (here a mass the FMU refuses, m > 0 in its model description) is
+/// a failed task: `--case` says so and returns it as failed, the merge lists it and writes the
+/// others, and it runs again next time (it left no case file). The two-mass oscillator, 50 ms.
+#[test]
+fn a_failed_case_is_listed_by_the_merge_and_run_again() {
+    let fmu = root().join("target/fmus/oscillator.fmu");
+    assert!(
+        fmu.exists(),
+        "{} missing: run `cargo xtask package`",
+        fmu.display()
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("s.json");
+    std::fs::write(
+        &file,
+        serde_json::json!({
+            "system": root().join("examples/two_mass/jacobi.json"),
+            "output": "out",
+            "grid": [{"label": "mass of B", "targets": ["B.m"], "values": [2.0, -1.0]}],
+            "stop": 0.05
+        })
+        .to_string(),
+    )
+    .unwrap();
+    let (r, text) = run(&file, SweepMode::Case(1));
+    assert_eq!(r.unwrap(), 1, "{text}");
+    assert!(text.contains("task 1 (B-m=-1.000000): failed: "), "{text}");
+    assert_eq!(run(&file, SweepMode::Case(0)).0.unwrap(), 0);
+    let (r, text) = run(&file, SweepMode::Merge);
+    assert_eq!(r.unwrap(), 1, "{text}");
+    assert!(
+        text.contains("2 tasks: 1 finished, 1 failed, 0 missing"),
+        "{text}"
+    );
+    assert!(text.contains("failed  task 1 (B-m=-1.000000): "), "{text}");
+    let grid = read(dir.path().join("out/grid.csv"));
+    assert_eq!(
+        grid.lines().count(),
+        2,
+        "header and the finished case: {grid}"
+    );
+    // Run again: the failed case is not taken for a result.
+    let (r, text) = run(&file, SweepMode::Case(1));
+    assert_eq!(r.unwrap(), 1);
+    assert!(text.contains(": failed: "), "{text}");
+}
