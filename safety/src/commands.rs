@@ -9,7 +9,7 @@ use crate::plot::{Chart, Series};
 use crate::report::{self, shown};
 use crate::results::Table;
 use crate::sweep::{CaseResult, Sweep};
-use anyhow::{Result, anyhow};
+use anyhow::{Context, Result, anyhow};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -93,14 +93,14 @@ pub fn write_summary_table(
     done: &[CaseResult],
     reference: &Reference,
 ) -> Result<()> {
-    let summaries = report::grid_summaries(sw, done);
+    let summaries = report::grid_summaries(&sw.spec, done);
     let Some(first) = done.first() else {
         return Ok(());
     };
     let labels: Vec<String> = summaries
         .iter()
         .map(|(p, n, stopped, _)| {
-            let l = report::point_label(sw, p, None);
+            let l = report::point_label(&sw.spec, p, None);
             if *stopped > 0 {
                 format!("{l} (n={n}, {stopped} stopped)")
             } else {
@@ -322,6 +322,8 @@ pub fn quasi_static(
 /// their files; a line per stopped case and per critical speed on `out`, failed cases on stderr.
 pub fn sweep(out: &mut dyn Write, file: &Path, progress: bool) -> Result<()> {
     let sw = Sweep::load(file)?;
+    // The folder then says what was swept, for `crosswind report DIR`.
+    crate::html::write_record(&sw)?;
     if let Some(seeds) = sw.seed_spec() {
         writeln!(
             out,
@@ -344,7 +346,7 @@ pub fn sweep(out: &mut dyn Write, file: &Path, progress: bool) -> Result<()> {
         writeln!(
             out,
             "crosswind: {}: {}",
-            report::case_label(&sw, &r.parameters),
+            report::case_label(&sw.spec, &r.parameters),
             report::readable_stop(st.at, &st.error)
         )?;
     }
@@ -362,7 +364,7 @@ pub fn sweep(out: &mut dyn Write, file: &Path, progress: bool) -> Result<()> {
         let summaries = report::critical_summaries(&sw, &crit);
         let unit = spec.axis.unit.clone().unwrap_or_default();
         for s in &summaries {
-            let label = report::point_label(&sw, &s.point, Some(&spec.axis));
+            let label = report::point_label(&sw.spec, &s.point, Some(&spec.axis));
             let value = match (&s.speeds, sw.seed_spec().is_some()) {
                 (None, _) => "no result".to_string(),
                 (Some(v), true) => format!(
@@ -505,6 +507,83 @@ pub fn history(out: &mut dyn Write, var: &str, svg: &Path, runs: &[String]) -> R
     .map_err(|e| anyhow!(e))?;
     writeln!(out, "crosswind: wrote {}", svg.display())?;
     Ok(())
+}
+
+/// What `crosswind report` puts on its page.
+pub struct ReportArgs<'a> {
+    /// A finished sweep: its output folder or its specification file.
+    pub sweep: Option<&'a Path>,
+    /// `LABEL=RESULT.csv` runs.
+    pub runs: &'a [String],
+    /// Instance carrying the vehicle ports (runs).
+    pub vehicle: &'a str,
+    /// Instance carrying the bridge ports (runs).
+    pub bridge: &'a str,
+    /// Seconds at the start of each run left out of its indices (runs).
+    pub skip: f64,
+    /// Reference columns beside the runs' indices.
+    pub reference: Option<&'a Path>,
+    /// Columns to plot over time for the runs (empty: [`crate::html::default_plots`]).
+    pub plots: &'a [String],
+    /// Title of the page (default: from the sweep or the runs).
+    pub title: Option<&'a str>,
+    /// The HTML file (default: `report.html` in the sweep's folder, or in the current one).
+    pub output: Option<&'a Path>,
+}
+
+/// `crosswind report`: one self-contained HTML page of a finished sweep and/or some runs.
+/// Returns the file written.
+pub fn report(out: &mut dyn Write, a: &ReportArgs<'_>) -> Result<PathBuf> {
+    if a.sweep.is_none() && a.runs.is_empty() {
+        return Err(anyhow!(
+            "nothing to report: give a sweep folder (or its specification) and/or --runs"
+        ));
+    }
+    let mut page: Option<crate::html::Page> = None;
+    let mut default_out = PathBuf::from("report.html");
+    if let Some(path) = a.sweep {
+        let folder = crate::html::SweepFolder::read(path)?;
+        default_out = folder.dir.join("report.html");
+        page = Some(folder.page()?);
+    }
+    if !a.runs.is_empty() {
+        let runs = a
+            .runs
+            .iter()
+            .map(|r| labelled_run(r).map(|(l, p)| (l.to_string(), p)))
+            .collect::<Result<Vec<_>>>()?;
+        let reference = reference_of(a.reference)?;
+        let plots = if a.plots.is_empty() {
+            crate::html::default_plots(a.vehicle)
+        } else {
+            a.plots.to_vec()
+        };
+        let evaluate = |csv: &Path| evaluation_of(csv, a.vehicle, a.bridge, a.skip);
+        let mut p =
+            crate::html::runs_page(&runs, &evaluate, &reference, &plots, !a.plots.is_empty())?;
+        if a.skip > 0.0 {
+            p.facts.push((
+                "indices of the runs".into(),
+                format!("the first {} s of each run left out", a.skip),
+            ));
+        }
+        match &mut page {
+            Some(sweep) => sweep.append(p),
+            None => page = Some(p),
+        }
+    }
+    let mut page = page.expect("a sweep or runs");
+    if let Some(t) = a.title {
+        page.title = t.to_string();
+    }
+    let path = a.output.map(Path::to_path_buf).unwrap_or(default_out);
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    std::fs::write(&path, page.to_html())
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    writeln!(out, "crosswind: wrote {}", path.display())?;
+    Ok(path)
 }
 
 #[cfg(test)]

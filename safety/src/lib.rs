@@ -14,6 +14,7 @@ pub mod accel_study;
 pub mod commands;
 pub mod critical;
 pub mod filter;
+pub mod html;
 pub mod indices;
 pub mod plot;
 pub mod quasi_static;

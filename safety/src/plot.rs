@@ -82,8 +82,26 @@ const COLORS: [RGBColor; 6] = [
 impl Chart {
     /// Writes the chart as an SVG file of 800 × 500 px.
     pub fn write_svg(&self, path: &Path) -> Result<(), String> {
-        let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
         let root = SVGBackend::new(path, (800, 500)).into_drawing_area();
+        self.draw(root, &path.display().to_string())
+    }
+
+    /// The chart as SVG text of 800 × 500 px (for a page that inlines it); errors name `what`.
+    pub fn svg_string(&self, what: &str) -> Result<String, String> {
+        let mut text = String::new();
+        {
+            let root = SVGBackend::with_string(&mut text, (800, 500)).into_drawing_area();
+            self.draw(root, what)?;
+        }
+        Ok(text)
+    }
+
+    fn draw(
+        &self,
+        root: DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+        what: &str,
+    ) -> Result<(), String> {
+        let err = |e: &dyn std::fmt::Display| format!("{what}: {e}");
         root.fill(&WHITE).map_err(|e| err(&e))?;
         let (x0, x1) = range(
             self.series

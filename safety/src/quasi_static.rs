@@ -459,9 +459,9 @@ pub fn car_of(spec: &cosim::system::SystemFile, vehicle: &str) -> Result<CarData
     let set = match inst.parameters.get("parameter_set") {
         Some(ParamValue::String(s)) => s.clone(),
         Some(other) => {
-            return Err(format!(
-                "{vehicle}.parameter_set = {other:?} is not a string"
-            ));
+            // As written in the system's JSON, not as Rust's debug form (`Number(1.0)`).
+            let shown = serde_json::to_string(other).unwrap_or_default();
+            return Err(format!("{vehicle}.parameter_set = {shown} is not a string"));
         }
         None => "b-type".into(),
     };

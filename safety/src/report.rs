@@ -6,7 +6,7 @@
 use crate::critical::Status;
 use crate::plot::{Band, Chart, Markers, Series};
 use crate::stats::{Summary, summarize};
-use crate::sweep::{Axis, Case, CaseResult, CriticalResult, Sweep};
+use crate::sweep::{Axis, Case, CaseResult, CriticalResult, Sweep, SweepSpec};
 use anyhow::{Context, Result, anyhow};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -44,9 +44,9 @@ fn num(v: f64) -> String {
 
 /// A grid point named in the axes' display units, e.g. "train speed 80 km/h, wind speed
 /// 10 m/s" (the critical axis, when given, is left out).
-pub fn point_label(sw: &Sweep, point: &Case, skip: Option<&Axis>) -> String {
+pub fn point_label(sw: &SweepSpec, point: &Case, skip: Option<&Axis>) -> String {
     let mut parts = Vec::new();
-    for axis in &sw.spec.grid {
+    for axis in &sw.grid {
         if skip.is_some_and(|s| s.targets == axis.targets) {
             continue;
         }
@@ -69,7 +69,7 @@ pub fn point_label(sw: &Sweep, point: &Case, skip: Option<&Axis>) -> String {
 
 /// A case named for a person: its grid point in display units and, with seeds, its sample,
 /// e.g. "train speed 80 km/h, wind speed 20 m/s, sample 2".
-pub fn case_label(sw: &Sweep, case: &Case) -> String {
+pub fn case_label(sw: &SweepSpec, case: &Case) -> String {
     let mut label = point_label(sw, &sw.point_of(case), None);
     if let Some(spec) = sw.seed_spec() {
         let sample = spec.samples().into_iter().find(|(_, seeds)| {
@@ -172,7 +172,7 @@ fn case_rows(results: &[CaseResult]) -> (Vec<String>, Vec<Vec<String>>) {
 
 /// Per grid point, the summary of each index over the point's samples.
 pub fn grid_summaries(
-    sw: &Sweep,
+    sw: &SweepSpec,
     results: &[CaseResult],
 ) -> Vec<(Case, usize, usize, BTreeMap<String, Summary>)> {
     let mut groups: BTreeMap<String, (Case, Vec<&CaseResult>)> = BTreeMap::new();
@@ -217,7 +217,7 @@ pub fn write_grid(sw: &Sweep, results: &[CaseResult]) -> Result<PathBuf> {
     }
     write_csv(&sw.out.join("samples.csv"), &header, &rows)?;
     let keys = index_keys(results);
-    let summaries = grid_summaries(sw, results);
+    let summaries = grid_summaries(&sw.spec, results);
     let params: Vec<String> = summaries
         .first()
         .map(|s| s.0.keys().cloned().collect())
@@ -238,7 +238,7 @@ pub fn write_grid(sw: &Sweep, results: &[CaseResult]) -> Result<PathBuf> {
                 .iter()
                 .map(|k| p.get(k).map(|v| num(*v)).unwrap_or_default())
                 .collect();
-            row.push(point_label(sw, p, None));
+            row.push(point_label(&sw.spec, p, None));
             row.push(n.to_string());
             row.push(stopped.to_string());
             for k in &keys {
@@ -357,7 +357,10 @@ pub fn write_critical(sw: &Sweep, crit: &[CriticalResult]) -> Result<Vec<PathBuf
     let rows: Vec<Vec<String>> = crit
         .iter()
         .map(|c| {
-            let mut row = vec![point_label(sw, &c.point, Some(&spec.axis)), c.key.clone()];
+            let mut row = vec![
+                point_label(&sw.spec, &c.point, Some(&spec.axis)),
+                c.key.clone(),
+            ];
             if !seed_targets.is_empty() {
                 row.push(c.sample.map(|k| k.to_string()).unwrap_or_default());
                 for t in &seed_targets {
@@ -415,7 +418,7 @@ pub fn write_critical(sw: &Sweep, crit: &[CriticalResult]) -> Result<Vec<PathBuf
             .iter()
             .map(|s| {
                 let mut row = vec![
-                    point_label(sw, &s.point, Some(&spec.axis)),
+                    point_label(&sw.spec, &s.point, Some(&spec.axis)),
                     s.key.clone(),
                     s.samples.to_string(),
                     s.found.to_string(),
@@ -531,7 +534,7 @@ pub fn plot_grid(sw: &Sweep, results: &[CaseResult]) -> Result<Vec<PathBuf>> {
     if sw.spec.grid.len() != 2 || results.is_empty() {
         return Ok(vec![]);
     }
-    let summaries = grid_summaries(sw, results);
+    let summaries = grid_summaries(&sw.spec, results);
     let keys: Vec<(String, String, Option<f64>, String)> = results[0]
         .evaluation
         .indices
@@ -576,6 +579,8 @@ pub fn plot_grid(sw: &Sweep, results: &[CaseResult]) -> Result<Vec<PathBuf>> {
                 }
             }
             let (_, u) = shown(key, 0.0, unit);
+            // A ratio's unit is "1" in modelDescription terms; on an axis a dash reads better.
+            let u = if u == "1" { "–".to_string() } else { u };
             let chart = Chart {
                 title: name.clone(),
                 x_label: format!(

@@ -164,6 +164,74 @@ pub struct SweepSpec {
     pub reference: Vec<ReferencePoints>,
 }
 
+/// What a sweep's grid is, from its specification alone: the cases, samples and display values
+/// the report of a finished sweep folder needs without loading the base system or its FMUs.
+impl SweepSpec {
+    /// Every case of the grid.
+    pub fn grid_cases(&self) -> Result<Vec<Case>> {
+        let mut cases = vec![Case::new()];
+        for axis in &self.grid {
+            let pts = axis.points()?;
+            cases = cases
+                .into_iter()
+                .flat_map(|c| {
+                    pts.iter().map(move |v| {
+                        let mut c = c.clone();
+                        for t in &axis.targets {
+                            c.insert(t.clone(), *v);
+                        }
+                        c
+                    })
+                })
+                .collect();
+        }
+        Ok(cases)
+    }
+
+    /// The Monte-Carlo samples (None: one run per case with the base system's seeds).
+    pub fn seed_spec(&self) -> Option<SeedSpec> {
+        self.seeds.as_ref().map(Seeds::spec)
+    }
+
+    /// The cases of one point: the point itself, or one case per sample with that sample's
+    /// seeds. Returns (sample number, case).
+    pub fn samples_of(&self, point: &Case) -> Vec<(Option<u64>, Case)> {
+        match self.seed_spec() {
+            None => vec![(None, point.clone())],
+            Some(spec) => spec
+                .samples()
+                .into_iter()
+                .map(|(k, seeds)| {
+                    let mut c = point.clone();
+                    for (t, v) in seeds {
+                        c.insert(t, f64::from(v));
+                    }
+                    (Some(k), c)
+                })
+                .collect(),
+        }
+    }
+
+    /// A case without its seed parameters: the grid point it samples.
+    pub fn point_of(&self, case: &Case) -> Case {
+        let mut p = case.clone();
+        if let Some(spec) = self.seed_spec() {
+            for t in spec.targets() {
+                p.remove(&t);
+            }
+        }
+        p
+    }
+
+    /// Display value of a case's parameter on an axis.
+    pub fn shown(&self, axis: &Axis, case: &Case) -> Option<f64> {
+        axis.targets
+            .first()
+            .and_then(|t| case.get(t))
+            .map(|v| axis.shown(*v))
+    }
+}
+
 /// A named set of reference points (e.g. the paper's Fig. 18 boundary).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -555,60 +623,24 @@ impl Sweep {
         })
     }
 
-    /// Every case of the grid.
+    /// Every case of the grid ([`SweepSpec::grid_cases`]).
     pub fn grid_cases(&self) -> Result<Vec<Case>> {
-        let mut cases = vec![Case::new()];
-        for axis in &self.spec.grid {
-            let pts = axis.points()?;
-            cases = cases
-                .into_iter()
-                .flat_map(|c| {
-                    pts.iter().map(move |v| {
-                        let mut c = c.clone();
-                        for t in &axis.targets {
-                            c.insert(t.clone(), *v);
-                        }
-                        c
-                    })
-                })
-                .collect();
-        }
-        Ok(cases)
+        self.spec.grid_cases()
     }
 
-    /// The Monte-Carlo samples (None: one run per case with the base system's seeds).
+    /// The Monte-Carlo samples ([`SweepSpec::seed_spec`]).
     pub fn seed_spec(&self) -> Option<SeedSpec> {
-        self.spec.seeds.as_ref().map(Seeds::spec)
+        self.spec.seed_spec()
     }
 
-    /// The cases of one point: the point itself, or one case per sample with that sample's
-    /// seeds. Returns (sample number, case).
+    /// The cases of one point ([`SweepSpec::samples_of`]).
     pub fn samples_of(&self, point: &Case) -> Vec<(Option<u64>, Case)> {
-        match self.seed_spec() {
-            None => vec![(None, point.clone())],
-            Some(spec) => spec
-                .samples()
-                .into_iter()
-                .map(|(k, seeds)| {
-                    let mut c = point.clone();
-                    for (t, v) in seeds {
-                        c.insert(t, f64::from(v));
-                    }
-                    (Some(k), c)
-                })
-                .collect(),
-        }
+        self.spec.samples_of(point)
     }
 
-    /// A case without its seed parameters: the grid point it samples.
+    /// The grid point a case samples ([`SweepSpec::point_of`]).
     pub fn point_of(&self, case: &Case) -> Case {
-        let mut p = case.clone();
-        if let Some(spec) = self.seed_spec() {
-            for t in spec.targets() {
-                p.remove(&t);
-            }
-        }
-        p
+        self.spec.point_of(case)
     }
 
     fn case_dir(&self) -> PathBuf {
@@ -885,12 +917,9 @@ impl Sweep {
         Ok(r)
     }
 
-    /// Display value of a case's parameter on an axis.
+    /// Display value of a case's parameter on an axis ([`SweepSpec::shown`]).
     pub fn shown(&self, axis: &Axis, case: &Case) -> Option<f64> {
-        axis.targets
-            .first()
-            .and_then(|t| case.get(t))
-            .map(|v| axis.shown(*v))
+        self.spec.shown(axis, case)
     }
 }
 

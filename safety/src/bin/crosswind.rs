@@ -111,6 +111,42 @@ enum Command {
         #[arg(long)]
         reference: Option<PathBuf>,
     },
+    /// One self-contained HTML page of a finished sweep and/or of some runs: what was run
+    /// (files, FMUs with their GUIDs, step, stop, seeds, dates, versions), the indices against
+    /// the limits of the paper's Table 2 (exceeded values marked), the critical speeds, the
+    /// runs that stopped, and the plots (inlined SVG). Opens from file:// in any browser.
+    ///
+    /// Examples: `crosswind report target/sweeps/demo_high_pier` (writes report.html in that
+    /// folder); `crosswind report --runs "8 m/s=a.csv" "6 m/s=b.csv" -o runs.html`.
+    Report {
+        /// The output folder of a finished `crosswind sweep` (or the sweep specification).
+        sweep: Option<PathBuf>,
+        /// `LABEL=RESULT.csv` runs (their `.json` sidecars give the run metadata).
+        #[arg(long, num_args = 1..)]
+        runs: Vec<String>,
+        /// The HTML file [default: report.html in the sweep folder, else in the current folder].
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+        /// Page title [default: from the sweep or the runs' labels].
+        #[arg(long)]
+        title: Option<String>,
+        /// Columns of the runs to plot over time [default: vehicle.contact[1].L.P,
+        /// vehicle.contact[1].R.P, vehicle.floor[1].ay, those the runs have].
+        #[arg(long = "plot", num_args = 1..)]
+        plots: Vec<String>,
+        /// Instance carrying the vehicle ports (runs).
+        #[arg(long, default_value = "vehicle")]
+        vehicle: String,
+        /// Instance carrying the bridge ports (runs).
+        #[arg(long, default_value = "bridge")]
+        bridge: String,
+        /// Ignore the first SECONDS of each run in its indices.
+        #[arg(long, default_value_t = 0.0)]
+        skip: f64,
+        /// JSON with reference columns beside the runs (as for `compare`).
+        #[arg(long)]
+        reference: Option<PathBuf>,
+    },
     /// Runs a sweep specification: the grid, the critical speeds, CSV tables and SVG plots.
     Sweep {
         /// Sweep specification (JSON; see docs/sweep.md).
@@ -164,6 +200,31 @@ fn run(cli: Cli) -> Result<()> {
             wind,
             json,
         } => commands::quasi_static(out, &system, &u_ref, &vehicle, &wind, json),
+        Command::Report {
+            sweep,
+            runs,
+            out: html,
+            title,
+            plots,
+            vehicle,
+            bridge,
+            skip,
+            reference,
+        } => commands::report(
+            out,
+            &commands::ReportArgs {
+                sweep: sweep.as_deref(),
+                runs: &runs,
+                vehicle: &vehicle,
+                bridge: &bridge,
+                skip,
+                reference: reference.as_deref(),
+                plots: &plots,
+                title: title.as_deref(),
+                output: html.as_deref(),
+            },
+        )
+        .map(|_| ()),
         Command::History {
             var,
             out: svg,
