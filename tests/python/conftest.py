@@ -57,7 +57,7 @@ def fmpy_slave(path, name):
 
 def cosim_run(system_file):
     """`cosim run -q SYSTEM_FILE` (the release binary, env COSIM_BIN); fails the test with cosim's
-    message if the run fails."""
+    message if the run fails, else returns the finished process (its stderr has cosim's notes)."""
     if not COSIM_BIN.exists():
         pytest.fail(f"{COSIM_BIN} is missing: build it with `cargo build --release -p cosim`")
     env = dict(os.environ)
@@ -65,3 +65,4 @@ def cosim_run(system_file):
     env.setdefault("COSIM_PYTHON", sys.executable)
     out = subprocess.run([str(COSIM_BIN), "run", "-q", str(system_file)], capture_output=True, text=True, env=env)
     assert out.returncode == 0, out.stderr
+    return out
