@@ -1208,6 +1208,20 @@ mod tests {
         );
         assert_eq!(c.rows[2].unit, "g");
         assert_eq!(c.rows[3].unit, "mm");
+        let span = Comparison::of_runs(
+            &["a".into()],
+            &[Evaluation {
+                indices: vec![index(
+                    "span_ay",
+                    "Span acceleration",
+                    0.5,
+                    Some(1.3),
+                    "m/s2",
+                )],
+            }],
+            &Vec::new(),
+        );
+        assert_eq!(span.rows[0].unit, "m/s²");
         let h = c.to_html();
         assert!(h.contains("<th>high &amp; pier</th><th>short</th><th>paper &lt;Table 4&gt;</th><th>limit (Table 2)</th>"), "{h}");
         assert!(

@@ -63,8 +63,12 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
-    if hi - lo < 1e-12 {
-        return (lo - 0.5, hi + 0.5);
+    // One value, or values that differ only by a unit conversion's rounding (22.222222 m/s ×
+    // 3.6 beside a reference point at 80 km/h): a unit-wide range around them, not ticks that
+    // all read the same.
+    if hi - lo <= 1e-6 * hi.abs().max(lo.abs()).max(1.0) {
+        let mid = 0.5 * (lo + hi);
+        return (mid - 0.5, mid + 0.5);
     }
     let pad = 0.05 * (hi - lo);
     (lo - pad, hi + pad)
@@ -163,6 +167,20 @@ impl Chart {
         }
         for (i, b) in self.bands.iter().enumerate() {
             let c = COLORS[i % COLORS.len()];
+            if let [p] = b.points[..] {
+                // A band over one x has no area: drawn as a wide bar from lower to upper.
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(p.0, p.1), (p.0, p.2)],
+                        c.mix(0.35).stroke_width(10),
+                    )))
+                    .map_err(|e| err(&e))?
+                    .label(&b.name)
+                    .legend(move |(x, y)| {
+                        Rectangle::new([(x, y - 5), (x + 20, y + 5)], c.mix(0.35).filled())
+                    });
+                continue;
+            }
             let outline: Vec<(f64, f64)> = b
                 .points
                 .iter()
@@ -179,6 +197,15 @@ impl Chart {
         }
         for (i, s) in self.series.iter().enumerate() {
             let c = COLORS[i % COLORS.len()];
+            if let [p] = s.points[..] {
+                // A curve of one point would draw nothing: a dot in its colour.
+                chart
+                    .draw_series(std::iter::once(Circle::new(p, 4, c.filled())))
+                    .map_err(|e| err(&e))?
+                    .label(&s.name)
+                    .legend(move |(x, y)| Circle::new((x + 10, y), 4, c.filled()));
+                continue;
+            }
             chart
                 .draw_series(LineSeries::new(s.points.iter().cloned(), c.stroke_width(2)))
                 .map_err(|e| err(&e))?
@@ -266,5 +293,35 @@ mod tests {
         );
         assert!(svg.contains("<circle") && svg.contains("unsafe"));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn one_point_curves_and_bands_are_drawn_and_rounding_is_no_range() {
+        // 22.222222 m/s × 3.6 beside a reference at 80 km/h: one x, centred in a 1 km/h range.
+        let (lo, hi) = range([79.9999992, 80.0].into_iter());
+        assert!(
+            (lo - 79.5).abs() < 1e-6 && (hi - 80.5).abs() < 1e-6,
+            "{lo} {hi}"
+        );
+        // Real spreads keep their 5 % margins.
+        assert_eq!(range([0.0, 10.0].into_iter()), (-0.5, 10.5));
+        let svg = Chart {
+            title: "one point".into(),
+            series: vec![Series {
+                name: "median".into(),
+                points: vec![(80.0, 15.0)],
+            }],
+            bands: vec![Band {
+                name: "5–95 %".into(),
+                points: vec![(80.0, 14.0, 16.0)],
+            }],
+            ..Default::default()
+        }
+        .svg_string("one point")
+        .unwrap();
+        // The dot (and its legend entry) and the bar, no empty polygon.
+        assert_eq!(svg.matches("<circle").count(), 2, "{svg}");
+        assert!(svg.contains("stroke-width=\"10\""), "{svg}");
+        assert!(!svg.contains("<polygon"), "{svg}");
     }
 }

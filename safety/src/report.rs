@@ -18,6 +18,8 @@ pub fn shown(key: &str, v: f64, unit: &str) -> (f64, String) {
         ("body_lateral_accel", _) => (v / crate::indices::G, "g".into()),
         (_, "N") => (v / 1e3, "kN".into()),
         (_, "m") => (v * 1e3, "mm".into()),
+        // modelDescription's ASCII spelling, for a person.
+        (_, "m/s2") => (v, "m/s²".into()),
         (_, u) => (v, u.to_string()),
     }
 }
@@ -95,6 +97,15 @@ pub fn readable_stop(at: f64, reason: &str) -> String {
             .map(|(k, t)| {
                 let t = t.trim_end_matches(|c: char| !c.is_ascii_digit());
                 format!(" (wheelset {k} lost both wheel loads at t = {t} s)")
+            })
+            .or_else(|| {
+                // Without the contact history the FMU names the wheelset that moved too far.
+                let k = reason
+                    .split("wheelset ")
+                    .nth(1)?
+                    .split_once(" displaced")?
+                    .0;
+                Some(format!(" (wheelset {k} left its running position)"))
             })
             .unwrap_or_default();
         return format!("car overturned or derailed at t = {at:.2} s{lost}");
@@ -623,6 +634,14 @@ mod tests {
             readable_stop(0.8035, r),
             "car overturned or derailed at t = 0.80 s (wheelset 1 lost both wheel loads at t = \
              0.7950 s)"
+        );
+        let r = "vehicle: fmi2DoStep returned fmi2Error at t = 0.9915 s: fmi2DoStep: at t = \
+                 0.9915: wheelset 2 displaced by x 0.001 m, y -0.531 m, z 1.507 m, roll 1.734 \
+                 rad, yaw 0.205 rad from its running position: the car has left the track or the \
+                 run is unstable; no result beyond is meaningful";
+        assert_eq!(
+            readable_stop(0.9915, r),
+            "car overturned or derailed at t = 0.99 s (wheelset 2 left its running position)"
         );
         assert_eq!(
             readable_stop(
