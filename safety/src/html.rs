@@ -1319,6 +1319,77 @@ mod tests {
     }
 
     #[test]
+    fn a_sweep_without_seeds_shows_one_value_per_point_and_says_which_stopped() {
+        let spec: SweepSpec = serde_json::from_value(serde_json::json!({
+            "system": "s.json", "output": "out",
+            "grid": [{"label": "train speed", "targets": ["vehicle.speed"],
+                      "values": [16.666667, 22.222222], "scale": 3.6, "unit": "km/h"}]
+        }))
+        .unwrap();
+        let case = |v: f64, d: f64, stopped: bool| CaseResult {
+            id: String::new(),
+            parameters: [("vehicle.speed".to_string(), v)].into(),
+            evaluation: Evaluation {
+                indices: vec![index(
+                    "overturning",
+                    "Overturning factor D",
+                    d,
+                    Some(0.8),
+                    "1",
+                )],
+            },
+            csv: String::new(),
+            seconds: 0.0,
+            stopped: stopped.then(|| crate::sweep::Stopped {
+                at: 1.0,
+                evaluated_until: 0.95,
+                error: "x".into(),
+            }),
+            fingerprint: String::new(),
+        };
+        let c = Comparison::of_sweep(
+            &spec,
+            &[case(16.666667, 0.5, false), case(22.222222, 0.9, true)],
+        );
+        assert_eq!(
+            c.columns,
+            ["train speed 60 km/h", "train speed 80 km/h (stopped)"]
+        );
+        assert_eq!(
+            c.rows[0].cells,
+            [
+                Some(Cell {
+                    value: 0.5,
+                    spread: None,
+                    over: false
+                }),
+                Some(Cell {
+                    value: 0.9,
+                    spread: None,
+                    over: true
+                }),
+            ]
+        );
+        assert!(
+            c.to_html()
+                .contains("<td>0.500</td><td class=\"over\">0.900 *</td>")
+        );
+    }
+
+    #[test]
+    fn a_folder_without_its_record_names_the_file_and_the_way_out() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = SweepFolder::read(dir.path()).err().unwrap().to_string();
+        assert!(
+            e.starts_with(&format!(
+                "cannot read {}",
+                dir.path().join("sweep.json").display()
+            )) && e.ends_with("give the sweep specification instead)"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn utc_dates_follow_the_calendar() {
         assert_eq!(utc(0), "1970-01-01 00:00 UTC");
         assert_eq!(utc(951_782_400), "2000-02-29 00:00 UTC");
