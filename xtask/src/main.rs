@@ -231,10 +231,31 @@ fn demo(root: &Path) -> Result<()> {
     }
     println!("\nCoarse safety zone over 3 samples (examples/sweep_demo.json):");
     run_cmd(crosswind().args(["sweep", "examples/sweep_demo.json"]))?;
+    // One page per study to read in a browser (docs/sweep.md, "The report of a sweep").
+    for dir in ["target/sweeps/demo_table4", "target/sweeps/demo_high_pier"] {
+        run_cmd(crosswind().args(["report", dir]))?;
+    }
+    if failed.is_empty() {
+        run_cmd(
+            crosswind()
+                .args(["report", "--skip", "0.5", "--runs"])
+                .arg(format!(
+                    "U_ref 8 m/s={}",
+                    runs.join(format!("{}.csv", cases[0])).display()
+                ))
+                .arg(format!(
+                    "no wind={}",
+                    runs.join(format!("{}.csv", cases[1])).display()
+                ))
+                .arg("-o")
+                .arg(runs.join("report.html")),
+        )?;
+    }
     println!(
         "xtask: results in target/sweeps/demo_table4/ (grid.csv: mean, std and percentiles per \
          case), target/runs/ (fig15_*.svg) and target/sweeps/demo_high_pier/ (grid.csv, \
-         critical.csv, safety_zone.svg with the median and the 5-95 % band)"
+         critical.csv, safety_zone.svg with the median and the 5-95 % band); each folder's \
+         report.html shows it on one page (open it in a browser)"
     );
     if !failed.is_empty() {
         bail!("{} of {} runs failed", failed.len(), cases.len());
