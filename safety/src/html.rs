@@ -868,7 +868,11 @@ impl SweepFolder {
         let infos: Vec<RunInfo> = self
             .done
             .iter()
-            .filter_map(|r| RunInfo::of_csv(Path::new(&r.csv)).ok().flatten())
+            // The folder's own copy: a case's `csv` is as the sweep's working folder saw it.
+            .filter_map(|r| {
+                let csv = self.dir.join("cases").join(format!("{}.csv", r.id));
+                RunInfo::of_csv(&csv).ok().flatten()
+            })
             .collect();
         let mut fmus = Vec::new();
         if let Some(first) = infos.first() {

@@ -191,7 +191,9 @@ fn finished_sweep(dir: &Path) -> Sweep {
                         ),
                     ],
                 },
-                csv: csv.display().to_string(),
+                // As a sweep run from another working folder records it: the report must
+                // find the sidecars in the folder it reads, not here.
+                csv: format!("elsewhere/{id}.csv"),
                 seconds: 1.0,
                 stopped,
                 fingerprint: sw.fingerprint.clone(),
