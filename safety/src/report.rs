@@ -6,7 +6,7 @@
 use crate::critical::Status;
 use crate::plot::{Band, Chart, Markers, Series};
 use crate::stats::{Summary, summarize};
-use crate::sweep::{Axis, Case, CaseResult, CriticalResult, Sweep};
+use crate::sweep::{Axis, Case, CaseResult, CriticalResult, Sweep, SweepSpec};
 use anyhow::{Context, Result, anyhow};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -18,6 +18,8 @@ pub fn shown(key: &str, v: f64, unit: &str) -> (f64, String) {
         ("body_lateral_accel", _) => (v / crate::indices::G, "g".into()),
         (_, "N") => (v / 1e3, "kN".into()),
         (_, "m") => (v * 1e3, "mm".into()),
+        // modelDescription's ASCII spelling, for a person.
+        (_, "m/s2") => (v, "m/s²".into()),
         (_, u) => (v, u.to_string()),
     }
 }
@@ -44,9 +46,9 @@ fn num(v: f64) -> String {
 
 /// A grid point named in the axes' display units, e.g. "train speed 80 km/h, wind speed
 /// 10 m/s" (the critical axis, when given, is left out).
-pub fn point_label(sw: &Sweep, point: &Case, skip: Option<&Axis>) -> String {
+pub fn point_label(sw: &SweepSpec, point: &Case, skip: Option<&Axis>) -> String {
     let mut parts = Vec::new();
-    for axis in &sw.spec.grid {
+    for axis in &sw.grid {
         if skip.is_some_and(|s| s.targets == axis.targets) {
             continue;
         }
@@ -69,7 +71,7 @@ pub fn point_label(sw: &Sweep, point: &Case, skip: Option<&Axis>) -> String {
 
 /// A case named for a person: its grid point in display units and, with seeds, its sample,
 /// e.g. "train speed 80 km/h, wind speed 20 m/s, sample 2".
-pub fn case_label(sw: &Sweep, case: &Case) -> String {
+pub fn case_label(sw: &SweepSpec, case: &Case) -> String {
     let mut label = point_label(sw, &sw.point_of(case), None);
     if let Some(spec) = sw.seed_spec() {
         let sample = spec.samples().into_iter().find(|(_, seeds)| {
@@ -95,6 +97,15 @@ pub fn readable_stop(at: f64, reason: &str) -> String {
             .map(|(k, t)| {
                 let t = t.trim_end_matches(|c: char| !c.is_ascii_digit());
                 format!(" (wheelset {k} lost both wheel loads at t = {t} s)")
+            })
+            .or_else(|| {
+                // Without the contact history the FMU names the wheelset that moved too far.
+                let k = reason
+                    .split("wheelset ")
+                    .nth(1)?
+                    .split_once(" displaced")?
+                    .0;
+                Some(format!(" (wheelset {k} left its running position)"))
             })
             .unwrap_or_default();
         return format!("car overturned or derailed at t = {at:.2} s{lost}");
@@ -172,7 +183,7 @@ fn case_rows(results: &[CaseResult]) -> (Vec<String>, Vec<Vec<String>>) {
 
 /// Per grid point, the summary of each index over the point's samples.
 pub fn grid_summaries(
-    sw: &Sweep,
+    sw: &SweepSpec,
     results: &[CaseResult],
 ) -> Vec<(Case, usize, usize, BTreeMap<String, Summary>)> {
     let mut groups: BTreeMap<String, (Case, Vec<&CaseResult>)> = BTreeMap::new();
@@ -217,7 +228,7 @@ pub fn write_grid(sw: &Sweep, results: &[CaseResult]) -> Result<PathBuf> {
     }
     write_csv(&sw.out.join("samples.csv"), &header, &rows)?;
     let keys = index_keys(results);
-    let summaries = grid_summaries(sw, results);
+    let summaries = grid_summaries(&sw.spec, results);
     let params: Vec<String> = summaries
         .first()
         .map(|s| s.0.keys().cloned().collect())
@@ -238,7 +249,7 @@ pub fn write_grid(sw: &Sweep, results: &[CaseResult]) -> Result<PathBuf> {
                 .iter()
                 .map(|k| p.get(k).map(|v| num(*v)).unwrap_or_default())
                 .collect();
-            row.push(point_label(sw, p, None));
+            row.push(point_label(&sw.spec, p, None));
             row.push(n.to_string());
             row.push(stopped.to_string());
             for k in &keys {
@@ -357,7 +368,10 @@ pub fn write_critical(sw: &Sweep, crit: &[CriticalResult]) -> Result<Vec<PathBuf
     let rows: Vec<Vec<String>> = crit
         .iter()
         .map(|c| {
-            let mut row = vec![point_label(sw, &c.point, Some(&spec.axis)), c.key.clone()];
+            let mut row = vec![
+                point_label(&sw.spec, &c.point, Some(&spec.axis)),
+                c.key.clone(),
+            ];
             if !seed_targets.is_empty() {
                 row.push(c.sample.map(|k| k.to_string()).unwrap_or_default());
                 for t in &seed_targets {
@@ -415,7 +429,7 @@ pub fn write_critical(sw: &Sweep, crit: &[CriticalResult]) -> Result<Vec<PathBuf
             .iter()
             .map(|s| {
                 let mut row = vec![
-                    point_label(sw, &s.point, Some(&spec.axis)),
+                    point_label(&sw.spec, &s.point, Some(&spec.axis)),
                     s.key.clone(),
                     s.samples.to_string(),
                     s.found.to_string(),
@@ -531,7 +545,7 @@ pub fn plot_grid(sw: &Sweep, results: &[CaseResult]) -> Result<Vec<PathBuf>> {
     if sw.spec.grid.len() != 2 || results.is_empty() {
         return Ok(vec![]);
     }
-    let summaries = grid_summaries(sw, results);
+    let summaries = grid_summaries(&sw.spec, results);
     let keys: Vec<(String, String, Option<f64>, String)> = results[0]
         .evaluation
         .indices
@@ -576,6 +590,8 @@ pub fn plot_grid(sw: &Sweep, results: &[CaseResult]) -> Result<Vec<PathBuf>> {
                 }
             }
             let (_, u) = shown(key, 0.0, unit);
+            // A ratio's unit is "1" in modelDescription terms; on an axis a dash reads better.
+            let u = if u == "1" { "–".to_string() } else { u };
             let chart = Chart {
                 title: name.clone(),
                 x_label: format!(
@@ -618,6 +634,14 @@ mod tests {
             readable_stop(0.8035, r),
             "car overturned or derailed at t = 0.80 s (wheelset 1 lost both wheel loads at t = \
              0.7950 s)"
+        );
+        let r = "vehicle: fmi2DoStep returned fmi2Error at t = 0.9915 s: fmi2DoStep: at t = \
+                 0.9915: wheelset 2 displaced by x 0.001 m, y -0.531 m, z 1.507 m, roll 1.734 \
+                 rad, yaw 0.205 rad from its running position: the car has left the track or the \
+                 run is unstable; no result beyond is meaningful";
+        assert_eq!(
+            readable_stop(0.9915, r),
+            "car overturned or derailed at t = 0.99 s (wheelset 2 left its running position)"
         );
         assert_eq!(
             readable_stop(
