@@ -322,6 +322,25 @@ pub fn lock_path(csv: &Path) -> PathBuf {
     PathBuf::from(s)
 }
 
+/// The output is being written by another run (its lock is held): a caller that computes the
+/// same result (two searches of a sweep needing one case) may wait for it and use its result.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "{} is being written by another cosim run{}: its lock {} is held; wait for that run to end or \
+     choose another output (-o)",
+    .csv.display(),
+    .pid.map(|p| format!(" (pid {p})")).unwrap_or_default(),
+    .lock.display()
+)]
+pub struct OutputBusy {
+    /// The results CSV.
+    pub csv: PathBuf,
+    /// Its lock file.
+    pub lock: PathBuf,
+    /// The pid the lock file names, if readable.
+    pub pid: Option<u32>,
+}
+
 /// An exclusive `flock(2)` on `<csv>.lock`, which holds the pid of the run that owns it. The
 /// kernel drops the lock when the process ends however it ends, so a crashed run never leaves a
 /// stale lock behind (a left-over file is just re-locked). The file is removed on drop.
@@ -360,16 +379,12 @@ impl OutputLock {
                 }
                 let mut pid = String::new();
                 let _ = file.read_to_string(&mut pid);
-                let who = match pid.trim() {
-                    "" => "another cosim run".to_string(),
-                    p => format!("another cosim run (pid {p})"),
-                };
-                bail!(
-                    "{} is being written by {who}: its lock {} is held; wait for that run to end \
-                     or choose another output (-o)",
-                    csv.display(),
-                    path.display()
-                );
+                return Err(OutputBusy {
+                    csv: csv.to_path_buf(),
+                    lock: path,
+                    pid: pid.trim().parse().ok(),
+                }
+                .into());
             }
             let same = match (std::fs::metadata(&path), file.metadata()) {
                 (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),

@@ -349,6 +349,10 @@ pub enum SweepMode {
 pub fn sweep(out: &mut dyn Write, file: &Path, progress: bool, mode: SweepMode) -> Result<usize> {
     let sw = Sweep::load(file)?;
     let tasks = sw.tasks()?;
+    // The temporary files a sweep killed mid-write left (those of running array tasks stay).
+    for d in [sw.out.clone(), sw.out.join("cases"), sw.out.join("tasks")] {
+        cosim::sweep::engine::remove_stale_parts(&d);
+    }
     match mode {
         SweepMode::Plan => {
             let path = sw.write_plan(&tasks)?;

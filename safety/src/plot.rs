@@ -86,8 +86,11 @@ const COLORS: [RGBColor; 6] = [
 impl Chart {
     /// Writes the chart as an SVG file of 800 × 500 px.
     pub fn write_svg(&self, path: &Path) -> Result<(), String> {
-        let root = SVGBackend::new(path, (800, 500)).into_drawing_area();
-        self.draw(root, &path.display().to_string())
+        // Drawn in memory and renamed into place, so that a reader (or a sweep killed now)
+        // never sees half a plot.
+        let text = self.svg_string(&path.display().to_string())?;
+        cosim::sweep::engine::write_atomic(path, text.as_bytes())
+            .map_err(|e| format!("{}: {e:#}", path.display()))
     }
 
     /// The chart as SVG text of 800 × 500 px (for a page that inlines it); errors name `what`.

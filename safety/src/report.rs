@@ -7,7 +7,7 @@ use crate::critical::Status;
 use crate::plot::{Band, Chart, Markers, Series};
 use crate::stats::{Summary, summarize};
 use crate::sweep::{Axis, Case, CaseResult, CriticalResult, Sweep, SweepSpec};
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Result, anyhow};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -24,20 +24,19 @@ pub fn shown(key: &str, v: f64, unit: &str) -> (f64, String) {
     }
 }
 
-/// Writes rows to `path` through a temporary file in the same folder, renamed into place.
+/// Writes rows to `path` through a temporary file in the same folder, renamed into place
+/// (cosim's sweep engine: the temporary file is named after this process, so a sweep killed
+/// mid-write leaves nothing a later one takes for a table, and the next one removes it).
 fn write_csv(path: &Path, header: &[String], rows: &[Vec<String>]) -> Result<()> {
-    let tmp = path.with_extension("csv.part");
-    {
-        let mut w = csv::Writer::from_path(&tmp)
-            .with_context(|| format!("cannot write {}", tmp.display()))?;
-        w.write_record(header)?;
-        for r in rows {
-            w.write_record(r)?;
-        }
-        w.flush()?;
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(header)?;
+    for r in rows {
+        w.write_record(r)?;
     }
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    let bytes = w
+        .into_inner()
+        .map_err(|e| anyhow!("cannot write {}: {e}", path.display()))?;
+    cosim::sweep::engine::write_atomic(path, &bytes)
 }
 
 fn num(v: f64) -> String {

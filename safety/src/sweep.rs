@@ -685,7 +685,21 @@ impl Sweep {
         let system = System::from_spec(&self.base_file, spec, &overrides)?;
         // The case's CSV and sidecar are written as `cosim run` writes them, and the indices are
         // computed from the same rows kept in memory (not read back from the file).
-        let mut file = cosim::output::CsvFile::new(&system)?;
+        // Two searches of this sweep (threads here, or array tasks elsewhere) may need the same
+        // case at once, e.g. the first midpoint of every index's bisection: the later one waits
+        // for the earlier's result instead of failing on its output lock.
+        let mut file = loop {
+            match cosim::output::CsvFile::new(&system) {
+                Ok(f) => break f,
+                Err(e) if e.downcast_ref::<cosim::output::OutputBusy>().is_some() => {
+                    std::thread::sleep(std::time::Duration::from_millis(100));
+                    if let Some(r) = self.cached(case) {
+                        return Ok(r);
+                    }
+                }
+                Err(e) => return Err(e),
+            }
+        };
         let mut series = Series::new();
         let run = cosim::run::run_observed(&system, false, &mut [&mut file, &mut series]);
         drop(file);

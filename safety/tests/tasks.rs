@@ -1,8 +1,8 @@
 //! `crosswind sweep` as tasks: a local run and `--plan`, every `--case I`, `--merge` give the
 //! same files byte for byte; a merge of a partial set names what is missing; a finished case or
-//! chain is reused; a changed search reruns its chains. On the high-pier system cut to 0.2 s
-//! (one train speed, two wind speeds, one Monte-Carlo sample, one bisection chain of three
-//! runs): about 10 s on two cores.
+//! chain is reused; a changed search reruns its chains; two searches needing one case at once
+//! share it; a sweep killed with SIGKILL and restarted ends as an uninterrupted one. On the
+//! high-pier system cut to 0.2–0.5 s: about 40 s on two cores.
 
 use safety::commands::{SweepMode, sweep};
 use safety::sweep::Sweep;
@@ -198,4 +198,161 @@ fn a_failed_case_is_listed_by_the_merge_and_run_again() {
     let (r, text) = run(&file, SweepMode::Case(1));
     assert_eq!(r.unwrap(), 1);
     assert!(text.contains(": failed: "), "{text}");
+}
+
+/// Two searches that need the same case at the same moment (every index's bisection starts at
+/// the same midpoint) both get it: the later waits for the earlier's run instead of failing on
+/// the case's output lock. The limits are set halfway between the indices at the two ends, read
+/// from a first sweep over the grid alone, so that each search has a midpoint to compute.
+#[test]
+fn searches_that_need_the_same_case_at_once_share_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid_only = spec(dir.path(), "ends", 10.0);
+    let mut s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&grid_only).unwrap()).unwrap();
+    s.as_object_mut().unwrap().remove("critical");
+    // One sample without seeds: grid.csv then holds the indices themselves.
+    s.as_object_mut().unwrap().remove("seeds");
+    s["stop"] = serde_json::json!(0.3);
+    std::fs::write(&grid_only, s.to_string()).unwrap();
+    let (r, log) = run(&grid_only, SweepMode::All);
+    r.unwrap_or_else(|e| panic!("{e:#}\n{log}"));
+    let mut grid = csv::Reader::from_path(dir.path().join("ends/grid.csv")).unwrap();
+    let header = grid.headers().unwrap().clone();
+    let rows: Vec<csv::StringRecord> = grid.records().map(Result::unwrap).collect();
+    let at = |row: usize, key: &str| -> f64 {
+        let c = header.iter().position(|h| h == key).unwrap();
+        rows[row][c].parse().unwrap()
+    };
+    let keys = ["sperling_lateral", "body_lateral_accel"];
+    let mut limits = serde_json::to_value(safety::indices::Limits::default()).unwrap();
+    for k in keys {
+        let (calm, windy) = (at(0, k), at(1, k));
+        assert!(
+            windy > calm,
+            "{k}: {windy} at 40 m/s is not above {calm} at 0 m/s"
+        );
+        limits[k] = serde_json::json!(0.5 * (calm + windy));
+    }
+    let file = spec(dir.path(), "shared", 10.0);
+    let mut s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    s.as_object_mut().unwrap().remove("seeds");
+    s["stop"] = serde_json::json!(0.3);
+    s["critical"]["indices"] = serde_json::json!(keys);
+    s["analysis"]["limits"] = limits;
+    std::fs::write(&file, s.to_string()).unwrap();
+    let (r, log) = run(&file, SweepMode::All);
+    r.unwrap_or_else(|e| panic!("{e:#}\n{log}"));
+    let critical = read(dir.path().join("shared/critical.csv"));
+    let found: Vec<&str> = critical
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(3).unwrap())
+        .collect();
+    assert_eq!(found, ["found", "found"], "{critical}");
+}
+
+/// A `crosswind sweep` killed with SIGKILL mid-run and started again reuses the finished
+/// cases, runs the rest, and ends with the tables and plots of an uninterrupted sweep byte for
+/// byte; every file left by the killed one is whole (case records, CSVs and sidecars), and
+/// nothing temporary stays (in the output folder or in TMPDIR).
+#[test]
+fn a_sweep_killed_and_restarted_ends_as_an_uninterrupted_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let make = |name: &str| {
+        let file = spec(dir.path(), name, 10.0);
+        let mut s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+        s.as_object_mut().unwrap().remove("critical");
+        s.as_object_mut().unwrap().remove("seeds");
+        s["grid"][1]["values"] = serde_json::json!([0.0, 10.0, 20.0, 30.0]);
+        s["stop"] = serde_json::json!(0.5);
+        s["jobs"] = serde_json::json!(1);
+        std::fs::write(&file, s.to_string()).unwrap();
+        file
+    };
+    let tmp = dir.path().join("tmp");
+    std::fs::create_dir(&tmp).unwrap();
+    let crosswind = |file: &Path| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_crosswind"))
+            .args(["sweep", "--quiet"])
+            .arg(file)
+            .env("TMPDIR", &tmp)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let reference = make("reference");
+    let o = crosswind(&reference).wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let killed = make("killed");
+    let out = dir.path().join("killed");
+    let records = || -> Vec<PathBuf> {
+        let Ok(d) = std::fs::read_dir(out.join("cases")) else {
+            return vec![];
+        };
+        d.map(|e| e.unwrap().path())
+            .filter(|p| {
+                p.extension().is_some_and(|x| x == "json")
+                    && !p.to_string_lossy().ends_with(".csv.json")
+            })
+            .collect()
+    };
+    let mut child = crosswind(&killed);
+    let t = std::time::Instant::now();
+    while records().len() < 2 {
+        assert!(
+            t.elapsed().as_secs() < 300,
+            "no two cases finished in 300 s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let finished = records();
+    assert!(
+        finished.len() < 4,
+        "all cases finished before the kill: make them slower"
+    );
+    for r in &finished {
+        let v: serde_json::Value = serde_json::from_str(&read(r.clone()))
+            .unwrap_or_else(|e| panic!("{} is not whole: {e}", r.display()));
+        // Its run's CSV and sidecar are whole too: the sidecar counts the CSV's rows.
+        let csv = PathBuf::from(v["csv"].as_str().unwrap());
+        let side: serde_json::Value =
+            serde_json::from_str(&read(PathBuf::from(format!("{}.json", csv.display())))).unwrap();
+        let rows = read(csv).lines().count() as u64 - 1;
+        assert_eq!(side["rows"].as_u64(), Some(rows));
+    }
+    assert!(!out.join("grid.csv").exists());
+
+    let o = crosswind(&killed).wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let ref_out = dir.path().join("reference");
+    let mut compared = 0;
+    for e in std::fs::read_dir(&ref_out).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "csv" || x == "svg") {
+            let name = p.file_name().unwrap();
+            assert!(
+                std::fs::read(&p).unwrap() == std::fs::read(out.join(name)).unwrap(),
+                "{name:?} differs from the uninterrupted sweep's"
+            );
+            compared += 1;
+        }
+    }
+    assert!(compared > 10, "only {compared} files compared");
+    let leftovers: Vec<String> = ["", "cases", "tasks"]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(out.join(d)).unwrap())
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".part") || n.ends_with(".lock"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    let left: Vec<_> = std::fs::read_dir(&tmp).unwrap().collect();
+    assert!(left.is_empty(), "TMPDIR still holds {left:?}");
 }

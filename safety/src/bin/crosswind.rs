@@ -180,7 +180,17 @@ enum Command {
 }
 
 fn main() {
-    if let Err(e) = run(Cli::parse()) {
+    let cli = Cli::parse();
+    // What runs killed by SIGKILL or by a crashing FMU left in TMPDIR (as `cosim` does).
+    let stale = cosim::archive::remove_stale_temp_dirs(&std::env::temp_dir());
+    if !stale.is_empty() {
+        eprintln!(
+            "crosswind: note: removed {} temporary folder(s) left by processes that were killed, e.g. {}",
+            stale.len(),
+            stale[0].display()
+        );
+    }
+    if let Err(e) = run(cli) {
         eprintln!("crosswind: error: {e:#}");
         std::process::exit(1);
     }
