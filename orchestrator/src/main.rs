@@ -374,8 +374,9 @@ fn sweep(
         match r.status {
             Status::Ok => eprintln!("case {i} ({}): {how} in {:.3} s", r.case.case, r.wall_time),
             s => eprintln!(
-                "case {i} ({}): {how}, {s:?}: {}",
+                "case {i} ({}): {how}, {}: {}",
                 r.case.case,
+                s.name(),
                 r.error.as_deref().unwrap_or("")
             ),
         }

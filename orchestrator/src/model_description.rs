@@ -647,10 +647,10 @@ fn check(md: &mut ModelDescription) -> Result<()> {
         };
         if !legal {
             bail!(
-                "variable {:?}: causality {:?} with variability {:?} is not allowed by FMI 2.0",
+                "variable {:?}: causality {} with variability {} is not allowed by FMI 2.0",
                 v.name,
-                v.causality,
-                v.variability
+                json_name(&v.causality),
+                json_name(&v.variability)
             );
         }
         if v.variability == V::Continuous && v.base_type != BaseType::Real {

@@ -453,6 +453,19 @@ fn identity(p: &Path) -> (PathBuf, Option<(u64, u64)>) {
 /// Refuses an output file (the CSV, its sidecar, its lock) that is one of `inputs` (what the
 /// run reads: the system description, the FMUs, preloaded libraries), each given with a label.
 pub fn check_outputs_are_not_inputs(csv: &Path, inputs: &[(String, PathBuf)]) -> Result<()> {
+    // Found here, before the run, rather than by the rename at its end.
+    for (what, p) in [
+        ("the results CSV", csv.to_path_buf()),
+        ("the sidecar JSON", sidecar_path(csv)),
+    ] {
+        if p.is_dir() {
+            bail!(
+                "{what} {} is a folder: give a file name for the results (e.g. {})",
+                p.display(),
+                p.join("results.csv").display()
+            );
+        }
+    }
     let outputs = [
         ("the results CSV", csv.to_path_buf()),
         ("the sidecar JSON", sidecar_path(csv)),

@@ -145,6 +145,10 @@ fn an_output_that_is_an_input_is_refused_with_nothing_written() {
         &[s(&sys), "--preload", s(&lib), "-o", s(&lib)],
         "would overwrite the preloaded library",
     );
+    // An output that is a folder, refused before the run rather than at its final rename.
+    std::fs::create_dir(d.join("out")).unwrap();
+    assert_refused(d, &[s(&sys), "-o", s(&d.join("out"))], "is a folder");
+    std::fs::remove_dir(d.join("out")).unwrap();
     // `cosim check` reports it too, and an ordinary output still runs.
     let sys2 = two_mass(d, "sys2.json", JACOBI, r#""sys2.json""#);
     let (code, _, err) = cosim(&["check", s(&sys2)]);

@@ -82,7 +82,8 @@ pub enum Status {
 }
 
 impl Status {
-    fn name(self) -> &'static str {
+    /// The status as grid.csv writes it.
+    pub fn name(self) -> &'static str {
         match self {
             Status::Ok => "ok",
             Status::NotConverged => "not-converged",
@@ -610,16 +611,16 @@ fn check_target(sys: &System, target: &str, seed: bool) -> std::result::Result<(
         .ok_or_else(|| format!("{inst} has no variable {var:?}"))?;
     if v.causality != Causality::Parameter {
         return Err(format!(
-            "{target} is not a parameter (causality {:?})",
-            v.causality
+            "{target} is not a parameter (causality {})",
+            crate::model_description::json_name(&v.causality)
         ));
     }
     use crate::model_description::BaseType;
     match v.base_type {
         BaseType::Integer if seed => Ok(()),
         _ if seed => Err(format!(
-            "{target}: a seed needs an Integer parameter, not {:?}",
-            v.base_type
+            "{target}: a seed needs an Integer parameter, not {}",
+            crate::model_description::json_name(&v.base_type)
         )),
         BaseType::Real | BaseType::Integer | BaseType::Enumeration => Ok(()),
         b => Err(format!(
