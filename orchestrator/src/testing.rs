@@ -6,6 +6,8 @@
 //! coupling spring puts on the other body; inputs F, x_other, v_other; outputs x, v, a, F_c.
 //! SI units.
 
+pub mod slurm;
+
 use anyhow::{Result, bail};
 use std::path::{Path, PathBuf};
 
