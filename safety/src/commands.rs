@@ -750,8 +750,7 @@ pub fn report(out: &mut dyn Write, a: &ReportArgs<'_>) -> Result<PathBuf> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
-    std::fs::write(&path, page.to_html())
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    cosim::sweep::engine::write_atomic(&path, page.to_html().as_bytes())?;
     writeln!(out, "crosswind: wrote {}", path.display())?;
     Ok(path)
 }
