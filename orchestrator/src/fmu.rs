@@ -291,6 +291,19 @@ pub fn time_label(t: f64) -> String {
     format!("{rounded}")
 }
 
+/// Whether `e` is an fmi2Discard returned by fmi2DoStep (in this process, [`FmuError`], or in
+/// an isolated host, [`crate::host::RemoteStatus`]).
+pub fn is_discarded_step(e: &anyhow::Error) -> bool {
+    let (status, call) = if let Some(f) = e.downcast_ref::<FmuError>() {
+        (f.status, f.call)
+    } else if let Some(r) = e.downcast_ref::<crate::host::RemoteStatus>() {
+        (r.status, r.call.as_str())
+    } else {
+        return false;
+    };
+    status == Fmi2Status::Discard && call == "fmi2DoStep"
+}
+
 /// An FMI call that failed (Discard, Error, Fatal, or an ABI breach).
 #[derive(Debug, thiserror::Error)]
 #[error("{instance}: {call} returned {status}{}{}", time.map(|t| format!(" at t = {} s", time_label(t))).unwrap_or_default(), format_log(log))]
@@ -535,6 +548,7 @@ impl Instance {
             return Err(crate::master::Terminated {
                 instance: self.name.clone(),
                 time: end,
+                signal: crate::master::EndSignal::Terminated,
             }
             .into());
         }

@@ -171,6 +171,7 @@ fn settings(algorithm: Algorithm, acceleration: AccelerationKind) -> Settings {
         },
         initialization: InitializationSettings::default(),
         threads: Some(1),
+        on_discard: cosim::master::OnDiscard::Error,
     }
 }
 

@@ -545,6 +545,82 @@ fn an_fmu_that_ends_the_simulation_ends_the_run_cleanly() {
     assert_eq!(csv_rows(&csv).len(), 5);
 }
 
+/// The end of the simulation crosses the host process's pipe: isolated, a terminating FMU ends
+/// the run as in process (same CSV, same `ended_by`). And `master.on_discard = "end"` takes a
+/// Discard without fmi2Terminated as the end, at the step's start, in process and isolated.
+#[test]
+fn the_end_of_the_run_is_the_same_isolated_and_a_discard_may_end_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = gain_fmu(dir.path(), &ending_xml(), true);
+    let csv = dir.path().join("one.csv");
+    let sidecar = dir.path().join("one.csv.json");
+    let run = |parameters: &str, master: &str| {
+        let sys = one_gain_system(dir.path(), &fmu, parameters, 0.1);
+        let text = std::fs::read_to_string(&sys).unwrap();
+        std::fs::write(
+            &sys,
+            text.replace(r#""stop": 1"#, &format!(r#""stop": 1{master}"#)),
+        )
+        .unwrap();
+        let (ok, _, err) = cosim(&[OsStr::new("run"), OsStr::new("-q"), sys.as_os_str()]);
+        let side: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&sidecar).unwrap()).unwrap();
+        (ok, err, std::fs::read(&csv).unwrap(), side)
+    };
+    let isolated = r#", "isolation": "process""#;
+    let (ok, err, here, side) = run(r#""u": 3, "end_at": 0.5"#, "");
+    assert!(ok, "{err}");
+    let (ok, err, there, side_there) = run(r#""u": 3, "end_at": 0.5"#, isolated);
+    assert!(ok, "{err}");
+    assert!(
+        err.contains("note: g ended the simulation at t = 0.5 s (fmi2Terminated)"),
+        "{err}"
+    );
+    assert_eq!(here, there, "the isolated run's CSV differs");
+    assert_eq!(
+        side["statistics"]["ended_by"],
+        side_there["statistics"]["ended_by"]
+    );
+    assert_eq!(side["statistics"]["ended_by"]["signal"], "fmi2Terminated");
+
+    for master in [
+        r#", "on_discard": "end""#,
+        r#", "on_discard": "end", "isolation": "process""#,
+    ] {
+        let (ok, err, rows, side) = run(r#""u": 3, "discard_at": 0.5"#, master);
+        assert!(ok, "{master}: {err}");
+        assert!(
+            err.contains(
+                "note: g discarded the step from t = 0.4 s (fmi2Discard from fmi2DoStep), which \
+                 master.on_discard = \"end\" takes as the end of the run"
+            ),
+            "{err}"
+        );
+        assert_eq!(csv_rows(&csv).len(), 5, "rows up to the step's start");
+        assert!(
+            String::from_utf8(rows)
+                .unwrap()
+                .lines()
+                .last()
+                .unwrap()
+                .starts_with("0.4,")
+        );
+        assert_eq!(side["error"], serde_json::Value::Null);
+        assert_eq!(side["statistics"]["ended_by"]["signal"], "fmi2Discard");
+        assert_eq!(side["statistics"]["ended_by"]["time"], 0.4);
+    }
+    // The default stays an error, isolated too; an unknown policy is refused.
+    for master in ["", isolated] {
+        let (ok, err, _, _) = run(r#""u": 3, "discard_at": 0.5"#, master);
+        assert!(
+            !ok && err.contains("fmi2DoStep returned fmi2Discard at t = 0.4 s"),
+            "{err}"
+        );
+    }
+    let (ok, err, _, _) = run(r#""u": 3, "discard_at": 0.5"#, r#", "on_discard": "stop""#);
+    assert!(!ok && err.contains("on_discard"), "{err}");
+}
+
 /// Without fmi2GetBooleanStatus an FMU cannot say it ended the simulation: its Discard is an
 /// error as before.
 #[test]

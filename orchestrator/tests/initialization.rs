@@ -117,6 +117,7 @@ fn settings(init: InitializationSettings) -> Settings {
         iteration: IterationSettings::default(),
         initialization: init,
         threads: Some(1),
+        on_discard: cosim::master::OnDiscard::Error,
     }
 }
 

@@ -49,6 +49,7 @@ fn settings(alg: Algorithm, inputs: InputMode, acc: AccelerationKind, h: f64) ->
         },
         initialization: InitializationSettings::default(),
         threads: Some(1),
+        on_discard: cosim::master::OnDiscard::Error,
     }
 }
 

@@ -175,11 +175,34 @@ impl Isolated {
         let mut i = In::new(&self.buf);
         let ok = i.u8()?;
         self.tail = i.tail()?;
-        if ok != 0 {
-            let msg = i.str()?;
-            return Err(anyhow!(msg));
+        match ok {
+            0 => Ok(()),
+            p::END => {
+                let time = i.f64()?;
+                let signal = match i.u8()? {
+                    0 => crate::master::EndSignal::Terminated,
+                    _ => crate::master::EndSignal::Discard,
+                };
+                Err(crate::master::Terminated {
+                    instance: self.name.clone(),
+                    time,
+                    signal,
+                }
+                .into())
+            }
+            p::STATUS => {
+                let status = p::status_of(i.u8()?);
+                let call = i.str()?;
+                let message = i.str()?;
+                Err(super::RemoteStatus {
+                    status,
+                    call,
+                    message,
+                }
+                .into())
+            }
+            _ => Err(anyhow!(i.str()?)),
         }
-        Ok(())
     }
 
     /// " at t = … s" for messages, as [`crate::fmu::FmuError`] says it.

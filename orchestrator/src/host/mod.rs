@@ -17,6 +17,20 @@ use serde::{Deserialize, Serialize};
 
 pub use client::Isolated;
 
+/// An FMI status other than OK or Warning returned by an FMU in its host process, as the
+/// master sees it: the call and the message made there (with the FMU's log). In-process calls
+/// give [`crate::fmu::FmuError`]; both say what [`crate::fmu::is_discarded_step`] asks.
+#[derive(Debug, thiserror::Error)]
+#[error("{message}")]
+pub struct RemoteStatus {
+    /// The status.
+    pub status: crate::fmi::Fmi2Status,
+    /// The FMI function.
+    pub call: String,
+    /// The message of the host, as an in-process call would have said it.
+    pub message: String,
+}
+
 use crate::master::Master;
 use crate::system::System;
 use crate::watchdog::Watches;

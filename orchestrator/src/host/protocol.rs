@@ -1,7 +1,8 @@
 //! The pipe protocol between the master and a `cosim-host` process: frames of a little-endian
 //! `u32` length and that many bytes. A request is an opcode and its arguments; a response is
-//! `0` (done) or `1` (failed, then the error text), the host's counters ([`Tail`]), then the
-//! results. Numbers travel as their raw little-endian bytes, so values cross the pipe bit for
+//! `0` (done), `1` (failed, then the error text), [`END`] (the FMU ended the simulation) or
+//! [`STATUS`] (an FMI call failed with a status), the host's counters ([`Tail`]), then the
+//! results or the details. Numbers travel as their raw little-endian bytes, so values cross the pipe bit for
 //! bit, and encoding costs nothing measurable next to the two context switches of a call.
 
 use std::io::{Read, Write};
@@ -40,6 +41,32 @@ pub const SAVE: u8 = 12;
 pub const RESTORE: u8 = 13;
 /// fmi2Terminate.
 pub const TERMINATE: u8 = 14;
+
+/// Response: the FMU ended the simulation ([`crate::master::Terminated`]): the time reached
+/// (f64) and how it said so (u8: 0 fmi2Terminated, 1 a Discard taken as the end).
+pub const END: u8 = 2;
+/// Response: an FMI call returned a failing status ([`crate::fmu::FmuError`]): the status
+/// ([`status_code`]), the call's name and the message.
+pub const STATUS: u8 = 3;
+
+/// An fmi2Status as one byte (an invalid one as 255).
+pub fn status_code(s: crate::fmi::Fmi2Status) -> u8 {
+    use crate::fmi::Fmi2Status as S;
+    match s {
+        S::Ok => 0,
+        S::Warning => 1,
+        S::Discard => 2,
+        S::Error => 3,
+        S::Fatal => 4,
+        S::Pending => 5,
+        S::Invalid(_) => 255,
+    }
+}
+
+/// The fmi2Status of a [`status_code`].
+pub fn status_of(code: u8) -> crate::fmi::Fmi2Status {
+    crate::fmi::Fmi2Status::from_raw(if code == 255 { -1 } else { i32::from(code) })
+}
 
 /// A frame longer than this is a broken peer, not a message (1 GiB).
 const MAX_FRAME: usize = 1 << 30;

@@ -93,8 +93,26 @@ fn serve() -> Result<()> {
                 out.start(0).tail(&tail);
                 out.0.extend_from_slice(&res.0);
             }
+            // The errors the master acts on, rather than reports, keep their kind across the
+            // pipe: an FMU that ends the simulation, and the status of a failed call.
             Err(e) => {
-                out.start(1).tail(&tail).str(&format!("{e:#}"));
+                if let Some(end) = e.downcast_ref::<crate::master::Terminated>() {
+                    out.start(p::END)
+                        .tail(&tail)
+                        .f64(end.time)
+                        .u8(match end.signal {
+                            crate::master::EndSignal::Terminated => 0,
+                            crate::master::EndSignal::Discard => 1,
+                        });
+                } else if let Some(f) = e.downcast_ref::<crate::fmu::FmuError>() {
+                    out.start(p::STATUS)
+                        .tail(&tail)
+                        .u8(p::status_code(f.status))
+                        .str(f.call)
+                        .str(&format!("{e:#}"));
+                } else {
+                    out.start(1).tail(&tail).str(&format!("{e:#}"));
+                }
             }
         }
         out.send(&mut w).context("writing a response")?;

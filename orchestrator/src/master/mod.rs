@@ -31,9 +31,9 @@ pub use order::topological_order;
 use scheme::Scheme;
 pub use settings::{
     AccelerationKind, Algorithm, DIVERGENCE_FACTOR, InitializationSettings, InputMode,
-    IterationSettings, MAX_STEPS, Settings, step_count,
+    IterationSettings, MAX_STEPS, OnDiscard, Settings, step_count,
 };
-pub use stats::{Statistics, Terminated, Timing, UnitStatistics};
+pub use stats::{EndSignal, Statistics, Terminated, Timing, UnitStatistics};
 use unit::Unit;
 
 /// One co-simulation unit as the master sees it. The FMU-backed implementation is
@@ -353,6 +353,9 @@ impl Master {
     ) -> Result<Master> {
         let mut warnings = Vec::new();
         let mut units: Vec<Unit> = slaves.into_iter().map(Unit::new).collect();
+        for u in &mut units {
+            u.end_on_discard = settings.on_discard == OnDiscard::End;
+        }
         let n = units.len();
         let mut src = Vec::with_capacity(connections.len());
         for (ci, c) in connections.iter().enumerate() {

@@ -117,6 +117,21 @@ impl Default for InitializationSettings {
     }
 }
 
+/// What a `fmi2Discard` from fmi2DoStep without fmi2Terminated does (`master.on_discard`).
+/// FMI 2.0 CS §4.2.3 leaves it to the master: the FMU could not complete the step, and a
+/// fixed-step master cannot retry it with a smaller one.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OnDiscard {
+    /// The run stops with an error (exit status 1), as FMPy does.
+    #[default]
+    Error,
+    /// The run ends cleanly at the step's start (exit status 0): every row up to the last
+    /// completed step, the reason in the summary and the sidecar (`statistics.ended_by` with
+    /// `"signal": "fmi2Discard"`), as for an FMU that terminates.
+    End,
+}
+
 /// Settings of a run.
 #[derive(Debug, Clone, Serialize)]
 pub struct Settings {
@@ -138,6 +153,8 @@ pub struct Settings {
     pub initialization: InitializationSettings,
     /// 1 forces sequential stepping; None lets the master decide.
     pub threads: Option<usize>,
+    /// What a step discarded without fmi2Terminated does.
+    pub on_discard: OnDiscard,
 }
 
 /// Most macro steps of one run: beyond this a run is almost surely a mistyped step or stop

@@ -71,13 +71,47 @@ pub struct UnitStatistics {
 }
 
 /// A unit ended the simulation (FMI 2.0 CS §4.2.3): its fmi2DoStep returned fmi2Discard and
-/// fmi2GetBooleanStatus(fmi2Terminated) reported true. [`super::Slave::do_step`] returns it as
-/// its error; the master then ends the run cleanly instead of failing.
+/// fmi2GetBooleanStatus(fmi2Terminated) reported true — or, with `master.on_discard = "end"`,
+/// it returned fmi2Discard without that. [`super::Slave::do_step`] returns it as its error
+/// (for the second case the master makes it from the Discard); the master then ends the run
+/// cleanly instead of failing.
 #[derive(Debug, Clone, PartialEq, Serialize, thiserror::Error)]
-#[error("{instance} ended the simulation at t = {} s (fmi2Terminated)", crate::fmu::time_label(*time))]
+#[error("{}", self.describe())]
 pub struct Terminated {
     /// Instance name.
     pub instance: String,
     /// The time it reached (fmi2GetRealStatus(fmi2LastSuccessfulTime)), s.
     pub time: f64,
+    /// How it said so.
+    pub signal: EndSignal,
+}
+
+/// How a unit ended the simulation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum EndSignal {
+    /// fmi2Discard with fmi2Terminated true: the FMU's own end (FMI 2.0 CS §4.2.3).
+    #[serde(rename = "fmi2Terminated")]
+    Terminated,
+    /// fmi2Discard alone, taken as the end by `master.on_discard = "end"`.
+    #[serde(rename = "fmi2Discard")]
+    Discard,
+}
+
+impl Terminated {
+    fn describe(&self) -> String {
+        let t = crate::fmu::time_label(self.time);
+        match self.signal {
+            EndSignal::Terminated => {
+                format!(
+                    "{} ended the simulation at t = {t} s (fmi2Terminated)",
+                    self.instance
+                )
+            }
+            EndSignal::Discard => format!(
+                "{} discarded the step from t = {t} s (fmi2Discard from fmi2DoStep), which \
+                 master.on_discard = \"end\" takes as the end of the run",
+                self.instance
+            ),
+        }
+    }
 }

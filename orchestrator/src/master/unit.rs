@@ -57,6 +57,8 @@ pub(super) struct Unit {
     pub(super) stepped: bool,
     /// Set when the unit ended the simulation at the end of its step ([`Unit::advance`]).
     pub(super) ended: Option<Terminated>,
+    /// `master.on_discard = "end"`: a step discarded without fmi2Terminated ends the run.
+    pub(super) end_on_discard: bool,
     /// Wall time in setting inputs and reading outputs (instrumentation).
     pub(super) exchange_time: Duration,
 }
@@ -80,6 +82,7 @@ impl Unit {
             out_val: vec![],
             stepped: false,
             ended: None,
+            end_on_discard: false,
             exchange_time: Duration::ZERO,
         }
     }
@@ -221,7 +224,20 @@ impl Unit {
         self.write_inputs()?;
         let t1 = Instant::now();
         if let Err(e) = self.slave.do_step(t, h) {
-            let end = e.downcast::<Terminated>()?;
+            let end = match e.downcast::<Terminated>() {
+                Ok(end) => end,
+                // The FMU could not complete the step: its state is not that of the grid, so
+                // the run ends at the step's start.
+                Err(e) if self.end_on_discard && crate::fmu::is_discarded_step(&e) => {
+                    return Err(Terminated {
+                        instance: self.slave.name().to_string(),
+                        time: t,
+                        signal: super::EndSignal::Discard,
+                    }
+                    .into());
+                }
+                Err(e) => return Err(e),
+            };
             // Ended at the step's end (to 1e-6 h, finer than the time grid resolves:
             // Settings::validate): the step is complete and its outputs are read as any
             // other's. Ended within it: the state is off the grid, so the run ends at t.

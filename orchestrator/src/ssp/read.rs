@@ -534,6 +534,7 @@ fn experiment(root: &Node, step: Option<f64>) -> Result<(MasterSpec, Option<Outp
                 threads: None,
                 isolation: None,
                 call_timeout: None,
+                on_discard: None,
             };
             (master, None)
         }

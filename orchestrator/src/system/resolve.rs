@@ -406,6 +406,7 @@ impl<'a> Resolver<'a> {
             ),
             iteration,
             threads: m.threads,
+            on_discard: m.on_discard.unwrap_or_default(),
         };
         settings.validate().map_err(|(field, what)| {
             let field = match field {

@@ -217,6 +217,9 @@ pub struct MasterSpec {
     /// process `cosim run` ends the run around the call ([`crate::watchdog`]).
     #[serde(default)]
     pub call_timeout: Option<f64>,
+    /// What an fmi2Discard from fmi2DoStep without fmi2Terminated does (default `error`).
+    #[serde(default)]
+    pub on_discard: Option<crate::master::OnDiscard>,
 }
 
 /// Result settings.
