@@ -8,7 +8,7 @@
 use cosim::inprocess::InProcess;
 use cosim::master::{
     AccelerationKind, Algorithm, Connection, InitializationSettings, InputMode, IterationSettings,
-    Kind, Master, Settings, Slave,
+    Kind, Master, Predictor, Settings, Slave,
 };
 use fmi2::{Causality, Context, Initial, Model, ModelInfo, Value, Values, VarType, Variability};
 use fmi2::{Variable, VariableTable};
@@ -168,6 +168,7 @@ fn settings(algorithm: Algorithm, acceleration: AccelerationKind) -> Settings {
             reuse: 0,
             fail_on_divergence: true,
             serial: false,
+            ..IterationSettings::default()
         },
         initialization: InitializationSettings::default(),
         threads: Some(1),
@@ -209,13 +210,49 @@ fn run(s: Settings) -> Vec<[f64; 4]> {
 
 #[test]
 fn integer_and_boolean_connections_carry_exact_values() {
-    for (alg, acc, lag) in [
-        (Algorithm::Jacobi, AccelerationKind::None, 1),
-        (Algorithm::GaussSeidel, AccelerationKind::None, 0),
-        (Algorithm::Iterative, AccelerationKind::IqnIls, 0),
-        (Algorithm::Iterative, AccelerationKind::Aitken, 0),
+    // The linear predictor extrapolates Real connections only: the discrete ones start every
+    // step at their accepted values.
+    for (alg, acc, lag, predictor) in [
+        (
+            Algorithm::Jacobi,
+            AccelerationKind::None,
+            1,
+            Predictor::Constant,
+        ),
+        (
+            Algorithm::GaussSeidel,
+            AccelerationKind::None,
+            0,
+            Predictor::Constant,
+        ),
+        (
+            Algorithm::Iterative,
+            AccelerationKind::IqnIls,
+            0,
+            Predictor::Constant,
+        ),
+        (
+            Algorithm::Iterative,
+            AccelerationKind::Aitken,
+            0,
+            Predictor::Constant,
+        ),
+        (
+            Algorithm::Iterative,
+            AccelerationKind::IqnIls,
+            0,
+            Predictor::Linear,
+        ),
+        (
+            Algorithm::Iterative,
+            AccelerationKind::None,
+            0,
+            Predictor::Linear,
+        ),
     ] {
-        let rows = run(settings(alg, acc));
+        let mut s = settings(alg, acc);
+        s.iteration.predictor = predictor;
+        let rows = run(s);
         assert_eq!(rows.len(), 11, "{alg:?}: t = 0 and ten steps");
         for (k, r) in rows.iter().enumerate() {
             let n = k as i32;

@@ -3,7 +3,7 @@
 
 use cosim::master::{
     AccelerationKind, Algorithm, Connection, InitializationSettings, InputMode, IterationSettings,
-    Kind, Master, Settings, Slave,
+    Kind, Master, Predictor, Settings, Slave,
 };
 use cosim::testing::{Oscillator, TwoMass, vr};
 
@@ -46,6 +46,7 @@ fn settings(alg: Algorithm, inputs: InputMode, acc: AccelerationKind, h: f64) ->
             reuse: 8,
             fail_on_divergence: true,
             serial: false,
+            ..IterationSettings::default()
         },
         initialization: InitializationSettings::default(),
         threads: Some(1),
@@ -151,6 +152,35 @@ fn accelerated_iterations_need_fewer_iterations() {
         if serial {
             assert!(counts[2].1 < counts[1].1, "aitken vs constant: {counts:?}");
         }
+    }
+}
+
+#[test]
+fn the_linear_predictor_saves_iterations_and_keeps_the_coupled_solution() {
+    // A smooth coupling: extrapolating the last two accepted steps starts every window
+    // O(h²) from its solution instead of O(h), so a linearly converging iteration (constant
+    // relaxation) needs fewer iterations to reach the same limit.
+    let h = 1e-2;
+    for serial in [false, true] {
+        let mut out = Vec::new();
+        for p in [Predictor::Constant, Predictor::Linear] {
+            let mut s = settings(
+                Algorithm::Iterative,
+                InputMode::Linear,
+                AccelerationKind::Constant,
+                h,
+            );
+            s.iteration.serial = serial;
+            s.iteration.predictor = p;
+            out.push(run_with(s));
+        }
+        println!(
+            "serial {serial}: constant {:?}, linear {:?}",
+            out[0], out[1]
+        );
+        // The same coupled solution (tolerance 1e-11 relative; amplitudes ≈ 1 m).
+        assert!((out[0].0 - out[1].0).abs() < 1e-8, "{out:?}");
+        assert!(out[1].1 < out[0].1 - 0.5, "serial {serial}: {out:?}");
     }
 }
 

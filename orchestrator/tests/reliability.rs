@@ -457,6 +457,16 @@ fn every_numeric_master_setting_is_validated() {
         "below 1",
     );
     refused(
+        &it(r#""iteration": {"filter": -0.1}"#),
+        "master.iteration.filter",
+        "at least 0",
+    );
+    refused(
+        &it(r#""iteration": {"columns": 0}"#),
+        "master.iteration.columns",
+        "at least 1",
+    );
+    refused(
         r#"{"algorithm": "jacobi", "step": 0, "stop": 1}"#,
         "master.step",
         "positive",

@@ -30,6 +30,7 @@ fn schema_fields_match_the_parser() {
                        "inputs": "linear", "order": ["a"], "threads": 1,
                        "iteration": {"max": 3, "tolerance": 0, "relative_tolerance": 0,
                                      "acceleration": "aitken", "relaxation": 0.5, "reuse": 1,
+                                     "columns": 10, "filter": 1e-3, "predictor": "linear",
                                      "scheme": "serial", "on_divergence": "error"},
                        "initialization": {"acceleration": "none", "relaxation": 1, "max": 3,
                                           "tolerance": 0, "relative_tolerance": 0,

@@ -63,11 +63,13 @@ impl Core {
         let blocks = pairs.iter().map(|(_, b)| b.clone()).collect();
         let mut accel = BlockScaled::new(
             // The initial rounds are parallel: every unit reads from the same iterate.
+            // One long window: every secant column is kept (a fixed-point problem of
+            // dimension n needs up to n of them).
             acceleration(
                 init.acceleration,
                 init.relaxation,
                 0,
-                Some(init.filter),
+                (init.filter, usize::MAX),
                 true,
             ),
             blocks,

@@ -11,7 +11,8 @@ use anyhow::{Result, bail};
 use super::scheme::Scheme;
 use super::unit::Unit;
 use super::{
-    AccelerationKind, Connection, Core, DIVERGENCE_FACTOR, IterationSettings, residuals_over,
+    AccelerationKind, Connection, Core, DIVERGENCE_FACTOR, IterationSettings, Predictor,
+    residuals_over,
 };
 use crate::accel::{Acceleration, Aitken, Constant, IqnIls, NoAcceleration};
 
@@ -35,6 +36,9 @@ pub(super) struct Iterative {
     /// Per block of `unit_blocks`: the largest ‖x̃‖₂ of its accepted values so far, the scale
     /// of the divergence bound (a block passing through zero keeps its scale).
     block_scale: Vec<f64>,
+    /// The length of the last accepted step (0 before the first): the linear predictor's
+    /// base.
+    last_h: f64,
 }
 
 impl Iterative {
@@ -44,7 +48,13 @@ impl Iterative {
         connections: &[Connection],
         order: &[usize],
     ) -> Iterative {
-        let accel = acceleration(it.acceleration, it.relaxation, it.reuse, None, !it.serial);
+        let accel = acceleration(
+            it.acceleration,
+            it.relaxation,
+            it.reuse,
+            (it.filter, it.columns),
+            !it.serial,
+        );
         // In a serial sweep a unit reads the fresh outputs of the units before it, so the
         // iterate of a connection from an earlier unit equals its image after every sweep (zero
         // residual, zero secant differences) and what the acceleration writes there is
@@ -77,6 +87,7 @@ impl Iterative {
             ax: Vec::new(),
             axt: Vec::new(),
             block_scale: vec![0.0; unit_blocks.len()],
+            last_h: 0.0,
             unit_blocks,
         }
     }
@@ -196,6 +207,7 @@ impl Iterative {
 impl Scheme for Iterative {
     fn start(&mut self, core: &Core) {
         self.update_block_scale(&core.cur);
+        self.last_h = 0.0;
     }
 
     fn step(&mut self, core: &mut Core, t: f64, h: f64) -> Result<usize> {
@@ -205,6 +217,14 @@ impl Scheme for Iterative {
         }
         core.state_time += t0.elapsed();
         self.x.copy_from_slice(&core.cur);
+        if core.settings.iteration.predictor == Predictor::Linear && self.last_h > 0.0 {
+            // `prev` holds the values accepted one step before `cur`.
+            let f = h / self.last_h;
+            for ((x, &c), &p) in self.x.iter_mut().zip(&core.cur).zip(&core.prev) {
+                *x = c + f * (c - p);
+            }
+            Core::keep_discrete(&core.discrete, &mut self.x, &core.cur);
+        }
         let max = core.settings.iteration.max;
         let mut k = 0;
         loop {
@@ -262,19 +282,19 @@ impl Scheme for Iterative {
         std::mem::swap(&mut core.prev, &mut core.cur);
         core.cur.copy_from_slice(&self.xt);
         self.update_block_scale(&core.cur);
+        self.last_h = h;
         Ok(k)
     }
 }
 
 /// The acceleration `kind` with relaxation (or first factor) `omega`, reusing `reuse` past
-/// windows (IQN-ILS), for a parallel iteration or a serial one (Aitken is bounded in parallel:
-/// [`Aitken`]); `filter` set: IQN-ILS for one long window, keeping every secant column
-/// (a fixed-point problem of dimension n needs up to n of them) with that QR2 filter.
+/// windows (IQN-ILS, with its QR2 `filter` and at most `columns` secant columns), for a
+/// parallel iteration or a serial one (Aitken is bounded in parallel: [`Aitken`]).
 pub(super) fn acceleration(
     kind: AccelerationKind,
     omega: f64,
     reuse: usize,
-    filter: Option<f64>,
+    (filter, columns): (f64, usize),
     parallel: bool,
 ) -> Box<dyn Acceleration> {
     match kind {
@@ -284,10 +304,8 @@ pub(super) fn acceleration(
         AccelerationKind::Aitken => Box::new(Aitken::new(omega)),
         AccelerationKind::IqnIls => {
             let mut a = IqnIls::new(omega, reuse);
-            if let Some(f) = filter {
-                a.filter = f;
-                a.max_columns = usize::MAX;
-            }
+            a.filter = filter;
+            a.max_columns = columns;
             Box::new(a)
         }
     }

@@ -31,7 +31,7 @@ pub use order::topological_order;
 use scheme::Scheme;
 pub use settings::{
     AccelerationKind, Algorithm, DIVERGENCE_FACTOR, InitializationSettings, InputMode,
-    IterationSettings, MAX_STEPS, OnDiscard, Settings, step_count,
+    IterationSettings, MAX_STEPS, OnDiscard, Predictor, Settings, step_count,
 };
 pub use stats::{EndSignal, Statistics, Terminated, Timing, UnitStatistics};
 use unit::Unit;

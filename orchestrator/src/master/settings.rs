@@ -38,6 +38,17 @@ pub enum AccelerationKind {
     IqnIls,
 }
 
+/// The first iterate of a macro step's coupling inputs (the iterative scheme's predictor).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Predictor {
+    /// The values accepted at the step's start (zero-order extrapolation).
+    Constant,
+    /// Extrapolated linearly from the last two accepted steps (first order); Integer and
+    /// Boolean connections, and the first step, keep the accepted values.
+    Linear,
+}
+
 /// Settings of the iterative scheme.
 #[derive(Debug, Clone, Serialize)]
 pub struct IterationSettings {
@@ -53,6 +64,13 @@ pub struct IterationSettings {
     pub relaxation: f64,
     /// Past windows reused by IQN-ILS.
     pub reuse: usize,
+    /// Most secant columns IQN-ILS keeps over the reused windows (the oldest go first).
+    pub columns: usize,
+    /// IQN-ILS QR2 filter: a secant column with less than this fraction of its norm orthogonal
+    /// to the newer ones is dropped.
+    pub filter: f64,
+    /// First iterate of each macro step.
+    pub predictor: Predictor,
     /// A step that does not converge is an error (else a warning).
     pub fail_on_divergence: bool,
     /// Serial (Gauss–Seidel) sweeps inside the iteration instead of parallel (Jacobi) ones,
@@ -70,6 +88,9 @@ impl Default for IterationSettings {
             acceleration: AccelerationKind::IqnIls,
             relaxation: 0.5,
             reuse: 8,
+            columns: 100,
+            filter: 1e-3,
+            predictor: Predictor::Constant,
             fail_on_divergence: false,
             serial: false,
         }
@@ -260,11 +281,16 @@ impl Settings {
         )?;
         positive("master.iteration.relaxation", it.relaxation)?;
         positive("master.initialization.relaxation", init.relaxation)?;
-        if !(init.filter >= 0.0 && init.filter < 1.0) {
-            return Err((
-                "master.initialization.filter",
-                format!("must be at least 0 and below 1, got {}", init.filter),
-            ));
+        for (field, f) in [
+            ("master.initialization.filter", init.filter),
+            ("master.iteration.filter", it.filter),
+        ] {
+            if !(0.0..1.0).contains(&f) {
+                return Err((field, format!("must be at least 0 and below 1, got {f}")));
+            }
+        }
+        if it.columns == 0 {
+            return Err(("master.iteration.columns", "must be at least 1".into()));
         }
         Ok(())
     }

@@ -547,6 +547,9 @@ fn iteration_settings(it: &IterationSpec) -> IterationSettings {
         acceleration: it.acceleration.unwrap_or(d.acceleration),
         relaxation: it.relaxation.unwrap_or(d.relaxation),
         reuse: it.reuse.unwrap_or(d.reuse),
+        columns: it.columns.unwrap_or(d.columns),
+        filter: it.filter.unwrap_or(d.filter),
+        predictor: it.predictor.unwrap_or(d.predictor),
         fail_on_divergence: it.on_divergence == Some(OnDivergence::Error),
         serial: it.scheme == Some(Sweep::Serial),
     }

@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::{Result, anyhow};
 use serde::{Deserialize, Serialize};
 
-use crate::master::{AccelerationKind, Algorithm, InputMode};
+use crate::master::{AccelerationKind, Algorithm, InputMode, Predictor};
 
 /// The whole file.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -141,6 +141,12 @@ pub struct IterationSpec {
     pub relaxation: Option<f64>,
     /// IQN-ILS windows reused (default 8).
     pub reuse: Option<usize>,
+    /// Most IQN-ILS secant columns kept over those windows (default 100).
+    pub columns: Option<usize>,
+    /// IQN-ILS QR2 filter (default 1e-3).
+    pub filter: Option<f64>,
+    /// First iterate of a step: `constant` (default) or `linear` extrapolation.
+    pub predictor: Option<Predictor>,
     /// Non-convergence policy (default warn).
     pub on_divergence: Option<OnDivergence>,
     /// Sweep inside an iteration: parallel (Jacobi, default) or serial (Gauss–Seidel).
