@@ -25,6 +25,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod fe;
+mod kernels;
 pub mod model;
 pub mod newmark;
 
@@ -203,28 +204,7 @@ impl Built {
         let mut df = vec![0.0; nm];
         let m = &self.modal;
         let rows = m.deck.iter().chain(&m.girder).chain(&m.pier_load);
-        // One pass over each row for both sums (the rows are read from memory once).
-        for ((row, &xi), &di) in rows.zip(x).zip(d) {
-            match (xi != 0.0, di != 0.0) {
-                (true, true) => {
-                    for ((f, g), r) in f0.iter_mut().zip(df.iter_mut()).zip(row) {
-                        *f += xi * r;
-                        *g += di * r;
-                    }
-                }
-                (true, false) => {
-                    for (f, r) in f0.iter_mut().zip(row) {
-                        *f += xi * r;
-                    }
-                }
-                (false, true) => {
-                    for (g, r) in df.iter_mut().zip(row) {
-                        *g += di * r;
-                    }
-                }
-                (false, false) => {}
-            }
-        }
+        kernels::row_sums(rows, x, d, &mut f0, &mut df);
         (f0, df)
     }
 
@@ -248,13 +228,7 @@ impl Built {
         // `a.iter().zip(b).map(|(x, y)| x * y).sum()` (from −0.0, mode by mode), vectorised
         // over the rows.
         let (mut uq, mut uv) = (vec![-0.0f64; rows], vec![-0.0f64; rows]);
-        for (k, col) in t.chunks_exact(rows).enumerate() {
-            let (qk, vk) = (s.q[k], s.v[k]);
-            for ((a, b), c) in uq.iter_mut().zip(uv.iter_mut()).zip(col) {
-                *a += c * qk;
-                *b += c * vk;
-            }
-        }
+        kernels::column_sums(t, rows, &s.q, &s.v, &mut uq, &mut uv);
         for i in 0..rows / 3 {
             out.extend_from_slice(&uq[3 * i..3 * i + 3]);
             out.extend_from_slice(&uv[3 * i..3 * i + 3]);
