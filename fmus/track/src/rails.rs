@@ -1226,24 +1226,32 @@ impl Track {
         sines_into(PI * u, &mut self.work.sines);
         cosines_into(PI * u, &mut self.work.cosines);
         let dk = PI / l;
+        // The 18 sums (both rails × z, y, φ × displacement, velocity, slope) in one pass over
+        // the modes: each is still summed in mode order from 0.0, so the results are the
+        // same bits as one sum after the other, but 18 chains of additions are in flight
+        // instead of 3 (each sum of 250 terms is bound by the latency of its additions).
+        let (q, v) = (&self.q[..6 * nm], &self.v[..6 * nm]);
+        let mut acc = [[0.0f64; 3]; 6];
+        for (k, (s, c)) in self
+            .work
+            .sines
+            .iter()
+            .zip(&self.work.cosines)
+            .take(nm)
+            .enumerate()
+        {
+            let ck = c * (k + 1) as f64;
+            for (j, a) in acc.iter_mut().enumerate() {
+                let (qk, vk) = (q[j * nm + k], v[j * nm + k]);
+                a[0] += s * qk;
+                a[1] += s * vk;
+                a[2] += ck * qk;
+            }
+        }
         for (r, o) in out.iter_mut().enumerate() {
             let (mut disp, mut vel, mut slope) = ([0.0; 3], [0.0; 3], [0.0; 3]);
             for d in 0..3 {
-                let i = Self::idx(r, d) * nm;
-                let (q, v) = (&self.q[i..i + nm], &self.v[i..i + nm]);
-                let (mut s0, mut s1, mut s2) = (0.0, 0.0, 0.0);
-                for (k, ((s, c), (qk, vk))) in self
-                    .work
-                    .sines
-                    .iter()
-                    .zip(&self.work.cosines)
-                    .zip(q.iter().zip(v))
-                    .enumerate()
-                {
-                    s0 += s * qk;
-                    s1 += s * vk;
-                    s2 += c * (k + 1) as f64 * qk;
-                }
+                let [s0, s1, s2] = acc[Self::idx(r, d)];
                 disp[d] = b.norm[d] * s0;
                 vel[d] = b.norm[d] * s1;
                 slope[d] = b.norm[d] * dk * s2;
