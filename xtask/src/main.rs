@@ -156,11 +156,10 @@ fn test(root: &Path) -> Result<()> {
 /// the car's aerodynamic coefficients, as mean ± σ beside the paper; the time histories of the
 /// high-pier case with and without wind (Fig. 15); and a coarse safety zone over samples.
 fn demo(root: &Path) -> Result<()> {
-    package::package_all(root, &root.join("examples/layout/paper.json"))?;
-    run_cmd(
-        cargo()
-            .current_dir(root)
-            .args(["build", "--release", "-p", "cosim", "-p", "safety"]),
+    package::package_all_with(
+        root,
+        &root.join("examples/layout/paper.json"),
+        &["cosim", "safety"],
     )?;
     let bin = root.join("target/release");
     let crosswind = || {

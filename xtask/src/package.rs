@@ -27,6 +27,13 @@ pub const FMUS: &[(&str, bool)] = &[
 /// Builds every FMU in release mode and packages it into `target/fmus`; returns the `.fmu`
 /// paths.
 pub fn package_all(root: &Path, layout: &Path) -> Result<Vec<PathBuf>> {
+    package_all_with(root, layout, &[])
+}
+
+/// [`package_all`], building the packages `also` in the same cargo invocation (one build
+/// schedules the crates of both on all cores; two in a row leave cores idle while the first
+/// one's last crates link).
+pub fn package_all_with(root: &Path, layout: &Path, also: &[&str]) -> Result<Vec<PathBuf>> {
     if !layout.exists() {
         bail!("layout file {} not found", layout.display());
     }
@@ -34,6 +41,9 @@ pub fn package_all(root: &Path, layout: &Path) -> Result<Vec<PathBuf>> {
     cmd.current_dir(root).args(["build", "--release"]);
     for (name, _) in FMUS {
         cmd.args(["-p", &cdylib_package(name)]);
+    }
+    for p in also {
+        cmd.args(["-p", p]);
     }
     run_cmd(&mut cmd)?;
     let names: Vec<&str> = FMUS.iter().map(|(n, _)| *n).collect();
