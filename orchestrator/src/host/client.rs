@@ -179,10 +179,7 @@ impl Isolated {
             0 => Ok(()),
             p::END => {
                 let time = i.f64()?;
-                let signal = match i.u8()? {
-                    0 => crate::master::EndSignal::Terminated,
-                    _ => crate::master::EndSignal::Discard,
-                };
+                let signal = p::end_of(i.u8()?);
                 Err(crate::master::Terminated {
                     instance: self.name.clone(),
                     time,

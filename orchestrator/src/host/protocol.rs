@@ -49,6 +49,22 @@ pub const END: u8 = 2;
 /// ([`status_code`]), the call's name and the message.
 pub const STATUS: u8 = 3;
 
+/// How a unit ended the simulation, as the byte of an [`END`] response.
+pub fn end_code(s: crate::master::EndSignal) -> u8 {
+    match s {
+        crate::master::EndSignal::Terminated => 0,
+        crate::master::EndSignal::Discard => 1,
+    }
+}
+
+/// The [`crate::master::EndSignal`] of an [`end_code`].
+pub fn end_of(code: u8) -> crate::master::EndSignal {
+    match code {
+        0 => crate::master::EndSignal::Terminated,
+        _ => crate::master::EndSignal::Discard,
+    }
+}
+
 /// An fmi2Status as one byte (an invalid one as 255).
 pub fn status_code(s: crate::fmi::Fmi2Status) -> u8 {
     use crate::fmi::Fmi2Status as S;

@@ -100,10 +100,7 @@ fn serve() -> Result<()> {
                     out.start(p::END)
                         .tail(&tail)
                         .f64(end.time)
-                        .u8(match end.signal {
-                            crate::master::EndSignal::Terminated => 0,
-                            crate::master::EndSignal::Discard => 1,
-                        });
+                        .u8(p::end_code(end.signal));
                 } else if let Some(f) = e.downcast_ref::<crate::fmu::FmuError>() {
                     out.start(p::STATUS)
                         .tail(&tail)
