@@ -545,8 +545,38 @@ impl<M: Model> Machine<M> {
                 self.core.state
             )));
         };
-        self.check_refs(vr, ty)?;
         let pi = phase_index(phase);
+        // The common case in one pass (a master sets thousands of inputs per step): every
+        // reference a settable variable of this type whose value is valid and, while stepping,
+        // in its range. Anything else takes the checks below, one by one, for the message.
+        let stepping = phase == Phase::Stepping;
+        let fine = vr.iter().enumerate().all(|(i, &r)| {
+            self.access
+                .get(r as usize)
+                .copied()
+                .flatten()
+                .is_some_and(|a| a.ty == ty && a.settable[pi])
+                && match value(i) {
+                    None => false,
+                    Some(v) => {
+                        !stepping
+                            || !self.access[r as usize].is_some_and(|a| a.ranged)
+                            || as_number(&v).is_none_or(|x| {
+                                self.table.get(r).is_some_and(|v| v.range.contains(x))
+                            })
+                    }
+                }
+        });
+        if fine {
+            for (i, &r) in vr.iter().enumerate() {
+                if let Some(v) = value(i) {
+                    self.core.values.set_any(r, ty, v);
+                }
+            }
+            self.core.dirty = true;
+            return Ok(());
+        }
+        self.check_refs(vr, ty)?;
         let settable = |r: &Vr| self.access[*r as usize].is_some_and(|a| a.settable[pi]);
         // While stepping, a set parameter (a tunable one) takes effect at once: its range is
         // checked here, as at fmi2ExitInitializationMode for the others.
@@ -614,11 +644,19 @@ impl<M: Model> Machine<M> {
                 "this FMU does not interpolate inputs (canInterpolateInputs=false)",
             ));
         }
-        self.check_refs(vr, VarType::Real)?;
-        let fine = vr
-            .iter()
-            .enumerate()
-            .all(|(i, r)| self.access[*r as usize].is_some_and(|a| a.input) && order(i) == 1);
+        // One pass for the common case (every reference a Real input, order 1); the checks
+        // one by one only for the message.
+        let fine = vr.iter().enumerate().all(|(i, &r)| {
+            self.access
+                .get(r as usize)
+                .copied()
+                .flatten()
+                .is_some_and(|a| a.ty == VarType::Real && a.input)
+                && order(i) == 1
+        });
+        if !fine {
+            self.check_refs(vr, VarType::Real)?;
+        }
         for (i, &r) in vr.iter().enumerate().filter(|_| !fine) {
             let var = self.table.get(r).expect("checked by check_refs");
             if var.causality != Causality::Input {
