@@ -61,6 +61,12 @@ fn run(alg: Algorithm, inputs: InputMode, acc: AccelerationKind, h: f64) -> (f64
 }
 
 fn run_with(s: Settings) -> (f64, f64) {
+    let (_, err, it) = run_recorded(s);
+    (err, it)
+}
+
+/// [`run_with`] with the recorded values of every row before them.
+fn run_recorded(s: Settings) -> (Vec<f64>, f64, f64) {
     let sys = TwoMass::default();
     let slaves: Vec<Box<dyn Slave>> = vec![
         Box::new(Oscillator::new("A", sys.a)),
@@ -72,13 +78,15 @@ fn run_with(s: Settings) -> (f64, f64) {
     ];
     let mut m = Master::new(slaves, connections(), record, s).unwrap();
     let mut err = 0.0f64;
+    let mut rows = Vec::new();
     m.run(|_, t, v| {
         let e = sys.exact(t);
         err = err.max((v[0] - e[0]).abs()).max((v[1] - e[2]).abs());
+        rows.extend_from_slice(v);
         Ok(())
     })
     .unwrap();
-    (err, m.statistics().iterations_mean)
+    (rows, err, m.statistics().iterations_mean)
 }
 
 fn order(alg: Algorithm, inputs: InputMode) -> (f64, f64) {
@@ -181,6 +189,88 @@ fn the_linear_predictor_saves_iterations_and_keeps_the_coupled_solution() {
         // The same coupled solution (tolerance 1e-11 relative; amplitudes ≈ 1 m).
         assert!((out[0].0 - out[1].0).abs() < 1e-8, "{out:?}");
         assert!(out[1].1 < out[0].1 - 0.5, "serial {serial}: {out:?}");
+    }
+}
+
+#[test]
+fn accelerating_some_instances_keeps_the_coupled_solution() {
+    let h = 1e-2;
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    for serial in [false, true] {
+        let with = |accelerate: Option<Vec<usize>>| {
+            let mut s = settings(
+                Algorithm::Iterative,
+                InputMode::Linear,
+                AccelerationKind::IqnIls,
+                h,
+            );
+            s.iteration.serial = serial;
+            s.iteration.accelerate = accelerate;
+            run_recorded(s)
+        };
+        let all = with(None);
+        // Listing every instance is the default, bit for bit (in any order).
+        let listed = with(Some(vec![1, 0]));
+        assert_eq!(bits(&listed.0), bits(&all.0), "serial {serial}");
+        assert_eq!(listed.2, all.2, "serial {serial}");
+        for only in [0, 1] {
+            let (rows, e, it) = with(Some(vec![only]));
+            println!(
+                "serial {serial}: all {:.3} iterations, only unit {only} {it:.3} (errors {:.3e}, {e:.3e})",
+                all.2, all.1
+            );
+            // The same coupled solution (tolerance 1e-11 relative; amplitudes ≈ 1 m).
+            let diff = rows
+                .iter()
+                .zip(&all.0)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                rows.len() == all.0.len() && diff < 1e-8 && (e - all.1).abs() < 1e-8,
+                "serial {serial}, only {only}: differs by {diff}, error {e} vs {}",
+                all.1
+            );
+            if serial && only == 0 {
+                // A (unit 0) steps first, so its inputs are all the feedback there is: the
+                // serial iteration accelerated exactly those before.
+                assert_eq!(bits(&rows), bits(&all.0));
+            } else {
+                // Without acceleration on those inputs the iteration is plain fixed point
+                // there: the setting must show in the iteration count.
+                assert!(
+                    it > all.2 + 0.5,
+                    "serial {serial}, only {only}: {it} vs {}",
+                    all.2
+                );
+            }
+        }
+    }
+    // A unit that does not exist, one listed twice and an empty list are refused.
+    for (accelerate, what) in [
+        (
+            vec![2],
+            "master.iteration.accelerate: unit 2 does not exist",
+        ),
+        (
+            vec![1, 1],
+            "master.iteration.accelerate: lists unit 1 twice",
+        ),
+        (vec![], "master.iteration.accelerate: lists no instance"),
+    ] {
+        let sys = TwoMass::default();
+        let slaves: Vec<Box<dyn Slave>> = vec![
+            Box::new(Oscillator::new("A", sys.a)),
+            Box::new(Oscillator::new("B", sys.b)),
+        ];
+        let mut s = settings(
+            Algorithm::Iterative,
+            InputMode::Linear,
+            AccelerationKind::IqnIls,
+            h,
+        );
+        s.iteration.accelerate = Some(accelerate);
+        let e = Master::new(slaves, connections(), vec![], s).err().unwrap();
+        assert!(format!("{e}").contains(what), "{e}");
     }
 }
 

@@ -518,6 +518,44 @@ fn every_numeric_master_setting_is_validated() {
     assert!(!d.join("sys.csv").exists());
 }
 
+#[test]
+fn the_accelerated_instances_are_known_listed_once_and_not_none() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    gain_fmu(d, "");
+    let sys = |accelerate: &str| {
+        format!(
+            r#"{{"fmus": {{"g": {{"path": "gain.fmu"}}, "h": {{"path": "gain.fmu"}}}},
+                "master": {{"algorithm": "jacobi", "step": 0.1, "stop": 1,
+                           "iteration": {{"accelerate": {accelerate}}}}}}}"#
+        )
+    };
+    let refused = |accelerate: &str, field: &str, what: &str| {
+        let e = format!("{:#}", load(d, &sys(accelerate)).unwrap_err());
+        assert!(
+            e.contains(&format!(": {field}: ")) && e.contains(what),
+            "{accelerate}: {e}"
+        );
+    };
+    refused(
+        r#"["g", "wind"]"#,
+        "master.iteration.accelerate[1]",
+        r#"no instance "wind""#,
+    );
+    refused(
+        r#"["h", "g", "h"]"#,
+        "master.iteration.accelerate[2]",
+        "h is listed twice",
+    );
+    refused(
+        "[]",
+        "master.iteration.accelerate",
+        r#"lists no instance; to accelerate nothing use "acceleration": "none""#,
+    );
+    let s = load(d, &sys(r#"["h"]"#)).unwrap();
+    assert_eq!(s.settings.iteration.accelerate, Some(vec![1]));
+}
+
 fn iterative(extra: &str) -> String {
     format!(
         r#"{{"algorithm": "iterative", "step": 1e-3, "stop": 2, "inputs": "linear", "threads": 1,

@@ -31,7 +31,7 @@ fn schema_fields_match_the_parser() {
                        "iteration": {"max": 3, "tolerance": 0, "relative_tolerance": 0,
                                      "acceleration": "aitken", "relaxation": 0.5, "reuse": 1,
                                      "columns": 10, "filter": 1e-3, "predictor": "linear",
-                                     "scheme": "serial", "on_divergence": "error"},
+                                     "accelerate": ["a"], "scheme": "serial", "on_divergence": "error"},
                        "initialization": {"acceleration": "none", "relaxation": 1, "max": 3,
                                           "tolerance": 0, "relative_tolerance": 0,
                                           "filter": 1e-6, "on_divergence": "warn"}},

@@ -24,8 +24,9 @@ pub(super) struct Iterative {
     x: Vec<f64>,
     xt: Vec<f64>,
     accel: Box<dyn Acceleration>,
-    /// Serial iteration: the feedback connections (source after target in the order), the only
-    /// ones whose residual can be non-zero, which the acceleration works on alone; None: all.
+    /// The connections the acceleration works on, the others taking their image: in a serial
+    /// iteration the feedback ones (source after target in the order, the only ones whose
+    /// residual can be non-zero), and with `accelerate` only those into its units; None: all.
     accel_idx: Option<Vec<usize>>,
     /// The acceleration's iterate and fixed-point image on those connections.
     ax: Vec<f64>,
@@ -59,15 +60,18 @@ impl Iterative {
         // iterate of a connection from an earlier unit equals its image after every sweep (zero
         // residual, zero secant differences) and what the acceleration writes there is
         // overwritten before use: the acceleration only needs the feedback connections.
-        let accel_idx = it.serial.then(|| {
-            let mut pos = vec![0; units.len()];
-            for (p, &u) in order.iter().enumerate() {
-                pos[u] = p;
-            }
+        // `accelerate` narrows that to the connections into its units.
+        let mut pos = vec![0; units.len()];
+        for (p, &u) in order.iter().enumerate() {
+            pos[u] = p;
+        }
+        let needed = |c: &Connection| !it.serial || pos[c.from.0] >= pos[c.to.0];
+        let chosen = |c: &Connection| it.accelerate.as_ref().is_none_or(|a| a.contains(&c.to.0));
+        let accel_idx = (it.serial || it.accelerate.is_some()).then(|| {
             connections
                 .iter()
                 .enumerate()
-                .filter(|(_, c)| pos[c.from.0] >= pos[c.to.0])
+                .filter(|(_, c)| needed(c) && chosen(c))
                 .map(|(i, _)| i)
                 .collect::<Vec<_>>()
         });
@@ -146,8 +150,8 @@ impl Iterative {
         Ok(())
     }
 
-    /// The acceleration's next iterate from the last sweep (on the feedback connections only in
-    /// a serial iteration); Integer and Boolean connections take their image.
+    /// The acceleration's next iterate from the last sweep on `accel_idx`; every other
+    /// connection, and the Integer and Boolean ones, take their image.
     fn accelerate(&mut self, core: &Core, k: usize) {
         match &self.accel_idx {
             None => self.accel.next(k, &mut self.x, &self.xt),
@@ -157,6 +161,9 @@ impl Iterative {
                 self.axt.clear();
                 self.axt.extend(idx.iter().map(|&c| self.xt[c]));
                 self.accel.next(k, &mut self.ax, &self.axt);
+                // The plain update outside the subset; in a serial sweep the non-feedback
+                // connections already have x = x̃, so this changes nothing there.
+                self.x.copy_from_slice(&self.xt);
                 for (&c, &v) in idx.iter().zip(&self.ax) {
                     self.x[c] = v;
                 }

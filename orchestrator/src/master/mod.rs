@@ -340,6 +340,15 @@ impl Master {
                 bail!("the order must list every instance exactly once");
             }
         }
+        if let Some(&u) = settings
+            .iteration
+            .accelerate
+            .iter()
+            .flatten()
+            .find(|&&u| u >= n)
+        {
+            bail!("master.iteration.accelerate: unit {u} does not exist ({n} units)");
+        }
         Master::assemble(slaves, connections, record, settings)
     }
 

@@ -71,6 +71,10 @@ pub struct IterationSettings {
     pub filter: f64,
     /// First iterate of each macro step.
     pub predictor: Predictor,
+    /// The units whose input connections the acceleration works on; the connections into the
+    /// others take the plain fixed-point update x = x̃ (a block that settles in one sweep then
+    /// costs the acceleration nothing). None: every unit. The initial coupling accelerates all.
+    pub accelerate: Option<Vec<usize>>,
     /// A step that does not converge is an error (else a warning).
     pub fail_on_divergence: bool,
     /// Serial (Gauss–Seidel) sweeps inside the iteration instead of parallel (Jacobi) ones,
@@ -91,6 +95,7 @@ impl Default for IterationSettings {
             columns: 100,
             filter: 1e-3,
             predictor: Predictor::Constant,
+            accelerate: None,
             fail_on_divergence: false,
             serial: false,
         }
@@ -203,8 +208,8 @@ fn ulp(x: f64) -> f64 {
 }
 
 impl Settings {
-    /// Checks every numeric setting; the error names the JSON field (`master.…`) and what is
-    /// wrong with it.
+    /// Checks every numeric setting and the accelerated units' list; the error names the JSON
+    /// field (`master.…`) and what is wrong with it.
     pub fn validate(&self) -> std::result::Result<(), (&'static str, String)> {
         // Whatever the algorithm: the initial coupling takes its `max` from an iteration block.
         if self.iteration.max == 0 {
@@ -291,6 +296,21 @@ impl Settings {
         }
         if it.columns == 0 {
             return Err(("master.iteration.columns", "must be at least 1".into()));
+        }
+        if let Some(a) = &it.accelerate {
+            if a.is_empty() {
+                return Err((
+                    "master.iteration.accelerate",
+                    "lists no instance; to accelerate nothing use \"acceleration\": \"none\""
+                        .into(),
+                ));
+            }
+            if let Some((_, &u)) = a.iter().enumerate().find(|(k, u)| a[..*k].contains(u)) {
+                return Err((
+                    "master.iteration.accelerate",
+                    format!("lists unit {u} twice"),
+                ));
+            }
         }
         Ok(())
     }

@@ -387,7 +387,11 @@ impl<'a> Resolver<'a> {
             Some(names) => Some(self.order(names, inst)?),
         };
         let it = m.iteration.clone().unwrap_or_default();
-        let iteration = iteration_settings(&it);
+        let accelerate = match &it.accelerate {
+            None => None,
+            Some(names) => Some(self.accelerate(names, inst)?),
+        };
+        let iteration = iteration_settings(&it, accelerate);
         let settings = Settings {
             algorithm: m.algorithm,
             start: m.start.unwrap_or(0.0),
@@ -447,6 +451,24 @@ impl<'a> Resolver<'a> {
             return Err(self.err("master.order", "must list every instance exactly once"));
         }
         Ok(o)
+    }
+
+    /// `master.iteration.accelerate`: known instances, each once (an empty list is left to
+    /// [`Settings::validate`]).
+    fn accelerate(&self, names: &[String], inst: &Instances) -> Result<Vec<usize>> {
+        let mut a = Vec::new();
+        for (k, n) in names.iter().enumerate() {
+            let jp = format!("master.iteration.accelerate[{k}]");
+            let &i = inst
+                .index
+                .get(n.as_str())
+                .ok_or_else(|| self.err(&jp, format!("no instance {n:?}")))?;
+            if a.contains(&i) {
+                return Err(self.err(&jp, format!("{n} is listed twice")));
+            }
+            a.push(i);
+        }
+        Ok(a)
     }
 
     /// The CSV path (refused if the run reads it) and the row interval.
@@ -531,10 +553,10 @@ impl<'a> Resolver<'a> {
     }
 }
 
-/// The iterative scheme's settings: the spec's values over [`IterationSettings::default`]. The
-/// default relative limit holds only when neither limit is given: one given limit alone is the
-/// whole criterion.
-fn iteration_settings(it: &IterationSpec) -> IterationSettings {
+/// The iterative scheme's settings: the spec's values over [`IterationSettings::default`], with
+/// `accelerate` resolved to unit indices. The default relative limit holds only when neither
+/// limit is given: one given limit alone is the whole criterion.
+fn iteration_settings(it: &IterationSpec, accelerate: Option<Vec<usize>>) -> IterationSettings {
     let d = IterationSettings::default();
     let (tolerance, relative_tolerance) = match (it.tolerance, it.relative_tolerance) {
         (None, None) => (d.tolerance, d.relative_tolerance),
@@ -550,6 +572,7 @@ fn iteration_settings(it: &IterationSpec) -> IterationSettings {
         columns: it.columns.unwrap_or(d.columns),
         filter: it.filter.unwrap_or(d.filter),
         predictor: it.predictor.unwrap_or(d.predictor),
+        accelerate,
         fail_on_divergence: it.on_divergence == Some(OnDivergence::Error),
         serial: it.scheme == Some(Sweep::Serial),
     }

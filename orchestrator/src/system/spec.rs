@@ -147,6 +147,10 @@ pub struct IterationSpec {
     pub filter: Option<f64>,
     /// First iterate of a step: `constant` (default) or `linear` extrapolation.
     pub predictor: Option<Predictor>,
+    /// The instances whose input connections the acceleration works on (default: all); the
+    /// connections into the others take the plain fixed-point update. Each at most once, at
+    /// least one.
+    pub accelerate: Option<Vec<String>>,
     /// Non-convergence policy (default warn).
     pub on_divergence: Option<OnDivergence>,
     /// Sweep inside an iteration: parallel (Jacobi, default) or serial (Gauss–Seidel).
