@@ -348,6 +348,7 @@ pub enum SweepMode {
 /// `--merge`; a local run counts failed grid cases as results and returns 0).
 pub fn sweep(out: &mut dyn Write, file: &Path, progress: bool, mode: SweepMode) -> Result<usize> {
     let sw = Sweep::load(file)?;
+
     let tasks = sw.tasks()?;
     // The temporary files a sweep killed mid-write left (those of running array tasks stay).
     for d in [sw.out.clone(), sw.out.join("cases"), sw.out.join("tasks")] {

@@ -648,10 +648,16 @@ impl Sweep {
             .collect())
     }
 
-    /// Runs one case, or reads it back if a previous sweep finished it.
+    /// Runs one case, or reads it back if a previous sweep finished it. After SIGINT or
+    /// SIGTERM (once [`cosim::signals::install`] is called) it starts no run, and a run under
+    /// way stops at its next step boundary: both return [`cosim::signals::Interrupted`], which
+    /// leaves no record, so that the case runs again when the sweep is resumed.
     pub fn run_case(&self, case: &Case) -> Result<CaseResult> {
         if let Some(r) = self.cached(case) {
             return Ok(r);
+        }
+        if let Some(signal) = cosim::signals::pending() {
+            return Err(cosim::signals::Interrupted { signal, time: 0.0 }.into());
         }
         let id = case_id(case);
         let dir = self.case_dir();
@@ -706,6 +712,7 @@ impl Sweep {
         let mut table = Table::from_series(&series);
         let stopped = match run {
             Ok(_) => None,
+            Err(e) if interrupted(&e) => return Err(e),
             Err(e) => {
                 let why = format!("case {id}: {}", first_line(&e));
                 let stopped = self.stopped_run(&table, &series).context(why)?;
@@ -835,6 +842,9 @@ impl Sweep {
             .critical
             .as_ref()
             .ok_or_else(|| anyhow!("{}: no `critical` search", self.file.display()))?;
+        // An interrupted run is no verdict either, but not a failure of the search: the chain
+        // ends without a result, so that it runs again when the sweep is resumed.
+        let stop = std::cell::RefCell::new(None);
         let r = crate::critical::bisect(
             |u| {
                 let mut case = base.clone();
@@ -847,6 +857,11 @@ impl Sweep {
                 // index: the search at this point ends as Failed.
                 match self.run_case(&case) {
                     Ok(r) => Ok(r.beyond(key)),
+                    Err(e) if interrupted(&e) => {
+                        let why = first_line(&e);
+                        *stop.borrow_mut() = Some(e);
+                        Err(why)
+                    }
                     Err(e) => Err(format!("run failed at {u}: {}", first_line(&e))),
                 }
             },
@@ -854,6 +869,9 @@ impl Sweep {
             crit.hi,
             crit.tolerance,
         );
+        if let Some(e) = stop.into_inner() {
+            return Err(e);
+        }
         Ok(r.unwrap_or_else(|e| crate::critical::Critical {
             speed: None,
             index: Some(e),
@@ -867,6 +885,11 @@ impl Sweep {
     pub fn shown(&self, axis: &Axis, case: &Case) -> Option<f64> {
         self.spec.shown(axis, case)
     }
+}
+
+/// Whether `e` is a run stopped by SIGINT or SIGTERM ([`cosim::signals::Interrupted`]).
+pub fn interrupted(e: &anyhow::Error) -> bool {
+    e.downcast_ref::<cosim::signals::Interrupted>().is_some()
 }
 
 /// The first line of an error chain, without the case prefix, for tables.

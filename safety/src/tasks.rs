@@ -236,6 +236,8 @@ impl Sweep {
                 // A failed case runs again: it leaves no case file (as in a local run).
                 match self.run_case(&task.parameters) {
                     Ok(_) => record(TaskStatus::Ok, None, None),
+                    // Stopped by a signal: no record, the task runs again on resume.
+                    Err(e) if crate::sweep::interrupted(&e) => return Err(e),
                     Err(e) => record(
                         TaskStatus::Failed,
                         Some(format!("{}: {e:#}", case_id(&task.parameters))),

@@ -1,8 +1,9 @@
 //! `crosswind sweep` as tasks: a local run and `--plan`, every `--case I`, `--merge` give the
 //! same files byte for byte; a merge of a partial set names what is missing; a finished case or
 //! chain is reused; a changed search reruns its chains; two searches needing one case at once
-//! share it; a sweep killed with SIGKILL and restarted ends as an uninterrupted one. On the
-//! high-pier system cut to 0.2–0.5 s: about 40 s on two cores.
+//! share it; a sweep killed with SIGKILL, or stopped by SIGINT in its bisection, and restarted
+//! ends as an uninterrupted one. On the high-pier system cut to 0.2–0.5 s: about 80 s on two
+//! cores.
 
 use safety::commands::{SweepMode, sweep};
 use safety::sweep::Sweep;
@@ -355,4 +356,98 @@ fn a_sweep_killed_and_restarted_ends_as_an_uninterrupted_one() {
     assert!(leftovers.is_empty(), "{leftovers:?}");
     let left: Vec<_> = std::fs::read_dir(&tmp).unwrap().collect();
     assert!(left.is_empty(), "TMPDIR still holds {left:?}");
+}
+
+/// A `crosswind sweep` stopped by SIGINT while its bisection runs exits with status 130 at the
+/// next step of the runs under way, leaving nothing temporary (in the output folder or in
+/// TMPDIR) and no record of what it did not finish, so that started again it ends with the
+/// tables of an uninterrupted sweep byte for byte (an interrupted search recorded as failed
+/// would be reused as failed).
+#[test]
+fn a_sweep_stopped_by_sigint_records_only_what_it_finished() {
+    let dir = tempfile::tempdir().unwrap();
+    let make = |name: &str| {
+        let file = spec(dir.path(), name, 5.0);
+        let mut s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+        s["stop"] = serde_json::json!(0.5);
+        s["jobs"] = serde_json::json!(1);
+        std::fs::write(&file, s.to_string()).unwrap();
+        file
+    };
+    let tmp = dir.path().join("tmp");
+    std::fs::create_dir(&tmp).unwrap();
+    let crosswind = |file: &Path| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_crosswind"))
+            .args(["sweep", "--quiet"])
+            .arg(file)
+            .env("TMPDIR", &tmp)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let reference = make("reference");
+    let o = crosswind(&reference).wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let stopped = make("stopped");
+    let out = dir.path().join("stopped");
+    let records = || -> usize {
+        let Ok(d) = std::fs::read_dir(out.join("cases")) else {
+            return 0;
+        };
+        d.map(|e| e.unwrap().path())
+            .filter(|p| {
+                p.extension().is_some_and(|x| x == "json")
+                    && !p.to_string_lossy().ends_with(".csv.json")
+            })
+            .count()
+    };
+    let child = crosswind(&stopped);
+    let t = std::time::Instant::now();
+    // The two grid cases finished: the search is under way.
+    while records() < 2 {
+        assert!(
+            t.elapsed().as_secs() < 300,
+            "no two cases finished in 300 s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let kill = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("stopped by signal 2"), "{err}");
+    assert!(!out.join("critical.csv").exists());
+    let leftovers: Vec<String> = ["", "cases", "tasks"]
+        .iter()
+        .filter_map(|d| std::fs::read_dir(out.join(d)).ok())
+        .flatten()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".part") || n.ends_with(".lock"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    let left: Vec<_> = std::fs::read_dir(&tmp).unwrap().collect();
+    assert!(left.is_empty(), "TMPDIR still holds {left:?}");
+
+    let o = crosswind(&stopped).wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut compared = 0;
+    for e in std::fs::read_dir(dir.path().join("reference")).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "csv" || x == "svg") {
+            let name = p.file_name().unwrap();
+            assert!(
+                std::fs::read(&p).unwrap() == std::fs::read(out.join(name)).unwrap(),
+                "{name:?} differs from the uninterrupted sweep's"
+            );
+            compared += 1;
+        }
+    }
+    assert!(compared > 5, "only {compared} files compared");
 }

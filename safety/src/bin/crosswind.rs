@@ -4,7 +4,7 @@
 //! This file parses the arguments; what each command computes and prints is
 //! `safety::commands`.
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use safety::commands::{self, SweepMode};
 use std::path::PathBuf;
@@ -191,6 +191,14 @@ fn main() {
         );
     }
     if let Err(e) = run(cli) {
+        if let Some(i) = e.downcast_ref::<cosim::signals::Interrupted>() {
+            eprintln!(
+                "crosswind: stopped by signal {}: the cases and searches finished so far are kept \
+                 (the ones under way are not recorded); the same command resumes",
+                i.signal
+            );
+            std::process::exit(i.exit_status().into());
+        }
         eprintln!("crosswind: error: {e:#}");
         std::process::exit(1);
     }
@@ -232,6 +240,12 @@ fn run(cli: Cli) -> Result<()> {
                 _ => SweepMode::All,
             };
             let local = mode == SweepMode::All;
+            if matches!(mode, SweepMode::All | SweepMode::Case(_)) {
+                // SIGINT/SIGTERM (Ctrl-C, or Slurm at a task's time limit) then stop the runs
+                // at a step boundary and start no more, so that nothing half-done is recorded
+                // and the unpacked FMUs are removed; a second signal ends the process at once.
+                cosim::signals::install().context("installing the SIGINT/SIGTERM handler")?;
+            }
             let failed = commands::sweep(out, &spec, !quiet, mode)?;
             if failed > 0 && !local {
                 // A failed task is a result, not an error; Slurm's accounting sees it.
