@@ -169,6 +169,9 @@ pub struct IqnIls {
     last_r: Vec<f64>,
     last_xt: Vec<f64>,
     r: Vec<f64>,
+    /// Work space of the factorisation (kept between calls to save the allocations).
+    coef: Vec<f64>,
+    acc: Vec<f64>,
 }
 
 #[derive(Debug, Clone)]
@@ -193,6 +196,8 @@ impl IqnIls {
             last_r: Vec::new(),
             last_xt: Vec::new(),
             r: Vec::new(),
+            coef: Vec::new(),
+            acc: Vec::new(),
         }
     }
 
@@ -258,24 +263,48 @@ impl Acceleration for IqnIls {
             }
         };
         // Cholesky of the Gram matrix in that order with QR2 filtering: rt[a] is column a of R
-        // (coefficients on the kept columns before it, then its diagonal).
+        // (coefficients on the kept columns before it, then its diagonal). Right-looking: once
+        // a column is kept, its coefficient in every later candidate is computed at once, so
+        // the sums of different candidates (independent, each in the order of the kept
+        // columns, as a left-looking factorisation forms them) run side by side instead of one
+        // chain of additions after another. `coef[a·m + u]`: candidate u's coefficient on kept
+        // column a.
         let mut kept: Vec<usize> = Vec::new();
         let mut rt: Vec<Vec<f64>> = Vec::new();
-        for &i in &order {
+        let mc = order.len();
+        self.coef.clear();
+        self.coef.resize(mc * mc, 0.0);
+        self.acc.clear();
+        self.acc.resize(mc, 0.0);
+        for t in 0..mc {
+            let i = order[t];
             let norm2 = g(i, i);
             if norm2.is_nan() || norm2 <= 0.0 {
                 continue;
             }
-            let mut col = Vec::with_capacity(kept.len() + 1);
-            for (a, &j) in kept.iter().enumerate() {
-                let s: f64 = (0..a).map(|l| rt[a][l] * col[l]).sum();
-                col.push((g(i, j) - s) / rt[a][a]);
-            }
+            let nk = kept.len();
+            let col: Vec<f64> = (0..nk).map(|a| self.coef[a * mc + t]).collect();
             let d = norm2 - col.iter().map(|c| c * c).sum::<f64>();
             if d.is_nan() || d < self.filter * self.filter * norm2 {
                 continue;
             }
-            col.push(d.sqrt());
+            let diag = d.sqrt();
+            // Σ_l R[l][nk]·c_u[l] for every later candidate u, summed over l in order from
+            // −0.0 as `Iterator::sum` does, then its coefficient on the new kept column.
+            let acc = &mut self.acc[t + 1..];
+            acc.fill(-0.0);
+            for (l, &r) in col.iter().enumerate() {
+                let row = &self.coef[l * mc + t + 1..(l + 1) * mc];
+                for (a, &c) in acc.iter_mut().zip(row) {
+                    *a += r * c;
+                }
+            }
+            let out = &mut self.coef[nk * mc + t + 1..(nk + 1) * mc];
+            for ((o, &sum), &u) in out.iter_mut().zip(acc.iter()).zip(&order[t + 1..]) {
+                *o = (g(u, i) - sum) / diag;
+            }
+            let mut col = col;
+            col.push(diag);
             rt.push(col);
             kept.push(i);
         }
