@@ -62,16 +62,8 @@ impl std::fmt::Debug for Dst {
 pub struct DstScratch {
     buf: Vec<Complex64>,
     fft: Vec<Complex64>,
-}
-
-/// Position in the reordered sequence of element j of the natural one: even j up from the
-/// start, odd j down from the end.
-fn slot(j: usize, n: usize) -> usize {
-    if j.is_multiple_of(2) {
-        j / 2
-    } else {
-        n - 1 - j / 2
-    }
+    za: Vec<Complex64>,
+    zb: Vec<Complex64>,
 }
 
 impl Dst {
@@ -127,21 +119,39 @@ impl Dst {
         let tw = &*self.twiddle;
         // Bin b is the DCT-III coefficient m = N − 1 − b; z_m = e^{−iπm/2N} c_m, made Hermitian
         // (z_m + conj z_{N−m})/2 so that its FFT is the real part of FFT(z).
-        let z = |c: &[f64], m: usize| tw[m] * c[n - 1 - m];
-        s.buf.clear();
-        s.buf.resize(n, Complex64::default());
-        for m in 0..n {
-            let mr = if m == 0 { 0 } else { n - m };
-            let ha = 0.5 * (z(ca, m) + z(ca, mr).conj());
-            let hb = 0.5 * (z(cb, m) + z(cb, mr).conj());
-            s.buf[m] = ha + Complex64::new(0.0, 1.0) * hb;
+        // Each z_m once: it enters at m and at N − m.
+        // Every entry of these is written below.
+        for v in [&mut s.za, &mut s.zb, &mut s.buf] {
+            v.resize(n, Complex64::default());
+        }
+        for (z, c) in [(&mut s.za, ca), (&mut s.zb, cb)] {
+            for ((z, t), c) in z.iter_mut().zip(tw).zip(c[..n].iter().rev()) {
+                *z = t * c;
+            }
+        }
+        let (za, zb) = (&s.za[..], &s.zb[..]);
+        let h = |a: Complex64, ar: Complex64, b: Complex64, br: Complex64| {
+            let ha = 0.5 * (a + ar.conj());
+            let hb = 0.5 * (b + br.conj());
+            ha + Complex64::new(0.0, 1.0) * hb
+        };
+        s.buf[0] = h(za[0], za[0], zb[0], zb[0]);
+        // m = 1..N − 1 with N − m running down from N − 1.
+        let rev = za[1..].iter().rev().zip(zb[1..].iter().rev());
+        for (((o, a), b), (ar, br)) in s.buf[1..].iter_mut().zip(&za[1..]).zip(&zb[1..]).zip(rev) {
+            *o = h(*a, *ar, *b, *br);
         }
         self.run(s);
-        for j in 0..n {
-            let r = s.buf[slot(j, n)];
-            let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
-            wa[j] = sign * r.re;
-            wb[j] = sign * r.im;
+        // The reordered sequence holds the even j up from its start, the odd j down from its
+        // end.
+        let (wa, wb) = (&mut wa[..n], &mut wb[..n]);
+        for (j, r) in s.buf[..n.div_ceil(2)].iter().enumerate() {
+            wa[2 * j] = r.re;
+            wb[2 * j] = r.im;
+        }
+        for (j, r) in s.buf[n.div_ceil(2)..].iter().rev().enumerate() {
+            wa[2 * j + 1] = -r.re;
+            wb[2 * j + 1] = -r.im;
         }
     }
 
@@ -157,22 +167,40 @@ impl Dst {
     ) {
         let n = self.n;
         let tw = &*self.twiddle;
-        s.buf.clear();
+        // Every entry is written below.
         s.buf.resize(n, Complex64::default());
-        for j in 0..n {
-            let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
-            s.buf[slot(j, n)] = Complex64::new(sign * fa[j], sign * fb[j]);
+        // The reordered sequence: the even j up from its start, the odd j down from its end
+        // and negated (±1·x is ±x bit for bit).
+        let (fa, fb) = (&fa[..n], &fb[..n]);
+        let half = n.div_ceil(2);
+        let (front, back) = s.buf.split_at_mut(half);
+        let pairs = fa.chunks(2).zip(fb.chunks(2));
+        for (o, (a, b)) in front.iter_mut().zip(pairs.clone()) {
+            *o = Complex64::new(a[0], b[0]);
+        }
+        let odd = pairs.filter(|(a, _)| a.len() == 2);
+        for (o, (a, b)) in back.iter_mut().rev().zip(odd) {
+            *o = Complex64::new(-a[1], -b[1]);
         }
         self.run(s);
         // Z_m = V_a[m] + i V_b[m] with V_a, V_b the transforms of the two real sequences.
-        for (m, t) in tw.iter().enumerate() {
-            let zm = s.buf[m];
-            let zr = s.buf[if m == 0 { 0 } else { n - m }].conj();
+        let v = |zm: Complex64, zr: Complex64, t: &Complex64| {
+            let zr = zr.conj();
             let va = 0.5 * (zm + zr);
             let vb = Complex64::new(0.0, -0.5) * (zm - zr);
-            let b = n - 1 - m;
-            xa[b] = (t * va).re;
-            xb[b] = (t * vb).re;
+            ((t * va).re, (t * vb).re)
+        };
+        let (xa, xb) = (&mut xa[..n], &mut xb[..n]);
+        let buf = &s.buf[..n];
+        (xa[n - 1], xb[n - 1]) = v(buf[0], buf[0], &tw[0]);
+        // m = 1..N − 1 into bin N − 1 − m, with N − m running down from N − 1.
+        let out = xa[..n - 1]
+            .iter_mut()
+            .rev()
+            .zip(xb[..n - 1].iter_mut().rev());
+        let zs = buf[1..].iter().zip(buf[1..].iter().rev()).zip(&tw[1..]);
+        for ((a, b), ((zm, zr), t)) in out.zip(zs) {
+            (*a, *b) = v(*zm, *zr, t);
         }
     }
 

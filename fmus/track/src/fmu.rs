@@ -224,6 +224,46 @@ pub struct TrackFmu {
     /// the inputs.
     #[serde(skip)]
     built: Option<Built>,
+    #[serde(skip)]
+    deck_in: DeckInputs,
+}
+
+/// The deck inputs of a step, read from the values once: the loads are sampled at three
+/// times per interval of the step.
+#[derive(Default)]
+struct DeckInputs {
+    /// Per bridge fastener: the values of (u_z, u_y, r_x, v_z, v_y, ω_x) and their
+    /// derivatives.
+    real: Vec<[f64; 6]>,
+    der: Vec<[f64; 6]>,
+}
+
+/// A buffer, read anew at every use: a copy of a state need not carry it.
+impl Clone for DeckInputs {
+    fn clone(&self) -> Self {
+        DeckInputs::default()
+    }
+    fn clone_from(&mut self, _: &Self) {}
+}
+
+impl DeckInputs {
+    fn read(&mut self, ports: &Ports, v: &Values) {
+        let n = ports.fasteners.len();
+        self.real.resize(n, [0.0; 6]);
+        self.der.resize(n, [0.0; 6]);
+        for ((f, r), d) in ports
+            .fasteners
+            .iter()
+            .zip(&mut self.real)
+            .zip(&mut self.der)
+        {
+            let p = f.deck;
+            for (c, x) in [p.uz, p.uy, p.rx, p.vz, p.vy, p.wx].into_iter().enumerate() {
+                r[c] = v.real(x);
+                d[c] = v.der(x);
+            }
+        }
+    }
 }
 
 fmi2::clone_by_fields!(TrackFmu {
@@ -239,6 +279,7 @@ fmi2::clone_by_fields!(TrackFmu {
     loads,
     deck,
     built,
+    deck_in,
 });
 
 /// The parameter-dependent parts of an initialization and what they were built from.
@@ -299,6 +340,7 @@ impl TrackFmu {
             },
             deck: DeckForces::default(),
             built: None,
+            deck_in: DeckInputs::default(),
             layout,
         })
     }
@@ -437,7 +479,8 @@ impl TrackFmu {
         });
         let mut track = Track::new(basis.clone());
         track.unresolved_zeta = UNRESOLVED_ZETA;
-        read_loads(&self.ports, v, 0.0, None, &mut self.loads);
+        self.deck_in.read(&self.ports, v);
+        read_loads(&self.ports, v, &self.deck_in, 0.0, None, &mut self.loads);
         if v.get(p.static_init) {
             let it = track.solve_static(&self.loads)?;
             msgs.push(format!("track: static equilibrium in {it} CG iterations"));
@@ -541,10 +584,12 @@ impl TrackFmu {
         let mut track = self.track.take().ok_or("the track is not initialized")?;
         let mut loads = std::mem::take(&mut self.loads);
         let mut deck = std::mem::take(&mut self.deck);
+        self.deck_in.read(&self.ports, v);
         let res = {
-            let ports = &self.ports;
+            let (ports, deck_in) = (&self.ports, &self.deck_in);
             let vals: &Values = v;
-            let mut at = |tau: f64, l: &mut Loads| read_loads(ports, vals, tau, Some(&rates), l);
+            let mut at =
+                |tau: f64, l: &mut Loads| read_loads(ports, vals, deck_in, tau, Some(&rates), l);
             if self.exact {
                 track.advance_exact(h, &mut at, &mut loads, &mut deck)
             } else {
@@ -612,26 +657,29 @@ impl Model for TrackFmu {
 /// with their rates (deck displacement with the deck velocity input unless the host gave a
 /// derivative, plus ½·(derivative of the velocity input)·τ² when the host gave one), forces
 /// with the host's derivatives if any.
-fn read_loads(ports: &Ports, v: &Values, tau: f64, rates: Option<&[f64]>, loads: &mut Loads) {
+fn read_loads(
+    ports: &Ports,
+    v: &Values,
+    deck: &DeckInputs,
+    tau: f64,
+    rates: Option<&[f64]>,
+    loads: &mut Loads,
+) {
     let dm = &mut loads.deck;
-    for (i, f) in ports.fasteners.iter().enumerate() {
-        let d = f.deck;
+    for (i, (r, d)) in deck.real.iter().zip(&deck.der).enumerate() {
         // Second order when the host gives the deck acceleration as the velocity's
         // derivative: the pads are stiff, so ½·a·τ² matters against their small compression.
-        let disp = |u: Var<f64>, vel: Var<f64>| {
-            let r = if v.der(u) != 0.0 {
-                v.der(u)
-            } else {
-                v.real(vel)
-            };
-            v.real(u) + r * tau + 0.5 * v.der(vel) * tau * tau
+        // Displacement c with its velocity c + 3.
+        let disp = |c: usize| {
+            let rate = if d[c] != 0.0 { d[c] } else { r[c + 3] };
+            r[c] + rate * tau + 0.5 * d[c + 3] * tau * tau
         };
-        dm.uz[i] = disp(d.uz, d.vz);
-        dm.uy[i] = disp(d.uy, d.vy);
-        dm.rx[i] = disp(d.rx, d.wx);
-        dm.vz[i] = v.real_at(d.vz, tau);
-        dm.vy[i] = v.real_at(d.vy, tau);
-        dm.wx[i] = v.real_at(d.wx, tau);
+        dm.uz[i] = disp(0);
+        dm.uy[i] = disp(1);
+        dm.rx[i] = disp(2);
+        dm.vz[i] = r[3] + d[3] * tau;
+        dm.vy[i] = r[4] + d[4] * tau;
+        dm.wx[i] = r[5] + d[5] * tau;
     }
     for (k, w) in ports.wheels.iter().enumerate() {
         let wl = &mut loads.wheels[k];

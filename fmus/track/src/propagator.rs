@@ -53,6 +53,104 @@ struct Two {
     g: [[[f64; 2]; 3]; 4],
 }
 
+/// Blocks propagated side by side: [`W`] blocks at consecutive state indices.
+const W: usize = 2;
+
+/// [`W`] lanes of f64 in a vector register (SSE2, always there on x86-64); each operation is
+/// the scalar one lane by lane.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct P(std::arch::x86_64::__m128d);
+
+#[cfg(target_arch = "x86_64")]
+impl P {
+    #[inline(always)]
+    fn new(x: [f64; W]) -> P {
+        // SAFETY: SSE2 is part of every x86-64 target; `x` holds two f64.
+        P(unsafe { std::arch::x86_64::_mm_loadu_pd(x.as_ptr()) })
+    }
+    #[inline(always)]
+    fn load(x: &[f64], i: usize) -> P {
+        P::new(x[i..i + W].try_into().unwrap())
+    }
+    #[inline(always)]
+    fn store(self, x: &mut [f64], i: usize) {
+        let x = &mut x[i..i + W];
+        // SAFETY: SSE2 as above; `x` holds two f64.
+        unsafe { std::arch::x86_64::_mm_storeu_pd(x.as_mut_ptr(), self.0) }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl std::ops::Add for P {
+    type Output = P;
+    #[inline(always)]
+    fn add(self, o: P) -> P {
+        // SAFETY: SSE2 as above.
+        P(unsafe { std::arch::x86_64::_mm_add_pd(self.0, o.0) })
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl std::ops::Mul for P {
+    type Output = P;
+    #[inline(always)]
+    fn mul(self, o: P) -> P {
+        // SAFETY: SSE2 as above.
+        P(unsafe { std::arch::x86_64::_mm_mul_pd(self.0, o.0) })
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+#[derive(Clone, Copy)]
+struct P([f64; W]);
+
+#[cfg(not(target_arch = "x86_64"))]
+impl P {
+    fn new(x: [f64; W]) -> P {
+        P(x)
+    }
+    fn load(x: &[f64], i: usize) -> P {
+        P(x[i..i + W].try_into().unwrap())
+    }
+    fn store(self, x: &mut [f64], i: usize) {
+        x[i..i + W].copy_from_slice(&self.0);
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+impl std::ops::Add for P {
+    type Output = P;
+    fn add(self, o: P) -> P {
+        P(std::array::from_fn(|l| self.0[l] + o.0[l]))
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+impl std::ops::Mul for P {
+    type Output = P;
+    fn mul(self, o: P) -> P {
+        P(std::array::from_fn(|l| self.0[l] * o.0[l]))
+    }
+}
+
+/// [`W`] one-mode blocks at state indices `i..i + W`, each coefficient of [`One::m`] for the
+/// W of them together.
+#[derive(Clone, Copy, Debug)]
+struct OneW {
+    i: usize,
+    m: [[f64; W]; 10],
+}
+
+/// [`W`] two-mode blocks at state indices `i[0]..i[0] + W` and `i[1]..i[1] + W` (disjoint,
+/// `i[0]` below), coefficients as [`Two`]'s lane by lane.
+#[derive(Clone, Copy, Debug)]
+struct TwoW {
+    i: [usize; 2],
+    e: [[[f64; W]; 4]; 4],
+    g: [[[[f64; W]; 2]; 3]; 4],
+}
+
 /// All blocks of a basis for one interval length.
 #[derive(Clone, Debug)]
 pub(crate) struct Propagator {
@@ -60,6 +158,11 @@ pub(crate) struct Propagator {
     pub dt: f64,
     /// The damping added above a cutoff ([`Unresolved`]) these propagators were made with.
     pub unresolved: Unresolved,
+    /// The blocks are independent (disjoint state indices), so their order is free: runs of
+    /// consecutive indices go by [`W`] (the same operations per block, but contiguous loads
+    /// and one vector instruction for W blocks), the rest one by one.
+    one_w: Vec<OneW>,
+    two_w: Vec<TwoW>,
     one: Vec<One>,
     two: Vec<Two>,
     /// Blocks of other sizes (several modes aliasing onto one bin).
@@ -220,6 +323,8 @@ impl Propagator {
         let mut p = Propagator {
             dt,
             unresolved,
+            one_w: Vec::new(),
+            two_w: Vec::new(),
             one: Vec::new(),
             two: Vec::new(),
             general: Vec::new(),
@@ -260,14 +365,71 @@ impl Propagator {
                 _ => p.general.push(BlockPropagator { idx: bl.idx, e, g }),
             }
         }
+        p.group();
         p
+    }
+
+    /// Moves runs of [`W`] blocks at consecutive indices from `one`, `two` to `one_w`, `two_w`.
+    fn group(&mut self) {
+        let mut one = std::mem::take(&mut self.one);
+        one.sort_by_key(|b| b.i);
+        let mut t = 0;
+        while t < one.len() {
+            let run = &one[t..(t + W).min(one.len())];
+            if run.len() == W && run.iter().enumerate().all(|(l, b)| b.i == run[0].i + l) {
+                self.one_w.push(OneW {
+                    i: run[0].i,
+                    m: std::array::from_fn(|c| std::array::from_fn(|l| run[l].m[c])),
+                });
+                t += W;
+            } else {
+                self.one.push(one[t]);
+                t += 1;
+            }
+        }
+        let mut two = std::mem::take(&mut self.two);
+        two.sort_by_key(|b| b.i);
+        let mut t = 0;
+        while t < two.len() {
+            let run = &two[t..(t + W).min(two.len())];
+            let [i0, i1] = run[0].i;
+            let consecutive = run.iter().enumerate().all(|(l, b)| b.i == [i0 + l, i1 + l]);
+            if run.len() == W && consecutive && i0 + W <= i1 {
+                self.two_w.push(TwoW {
+                    i: [i0, i1],
+                    e: std::array::from_fn(|r| {
+                        std::array::from_fn(|c| std::array::from_fn(|l| run[l].e[r][c]))
+                    }),
+                    g: std::array::from_fn(|r| {
+                        std::array::from_fn(|s| {
+                            std::array::from_fn(|c| std::array::from_fn(|l| run[l].g[r][s][c]))
+                        })
+                    }),
+                });
+                t += W;
+            } else {
+                self.two.push(two[t]);
+                t += 1;
+            }
+        }
     }
 
     /// Advances (q, v) of both rails (layout of [`crate::rails::Track`]) over Δ under the modal
     /// forces `f` sampled at its start, middle and end.
     pub fn apply(&self, nm: usize, q: &mut [f64], v: &mut [f64], f: [&[f64]; 3], y: &mut Vec<f64>) {
+        #[cfg(target_arch = "x86_64")]
+        let avx = std::arch::is_x86_feature_detected!("avx");
         for rail in 0..2 {
             let base = rail * 3 * nm;
+            #[cfg(target_arch = "x86_64")]
+            if avx {
+                // SAFETY: the CPU has AVX.
+                unsafe { self.pairs_avx(base, q, v, f) };
+            } else {
+                self.pairs(base, q, v, f);
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            self.pairs(base, q, v, f);
             for b in &self.one {
                 let i = base + b.i;
                 let (qi, vi) = (q[i], v[i]);
@@ -313,6 +475,131 @@ impl Propagator {
                     v[base + i] = combine(bl, p + row, p, y, f, base);
                 }
             }
+        }
+    }
+
+    /// The blocks of `one_w` and `two_w` of the rail at `base`, [`W`] at a time (SSE2 on
+    /// x86-64).
+    fn pairs(&self, base: usize, q: &mut [f64], v: &mut [f64], f: [&[f64]; 3]) {
+        self.pairs_one(&self.one_w, base, q, v, f);
+        self.pairs_two(&self.two_w, base, q, v, f);
+    }
+
+    fn pairs_one(&self, one: &[OneW], base: usize, q: &mut [f64], v: &mut [f64], f: [&[f64]; 3]) {
+        for b in one {
+            let i = base + b.i;
+            let (qi, vi) = (P::load(q, i), P::load(v, i));
+            let (f0, f1, f2) = (P::load(f[0], i), P::load(f[1], i), P::load(f[2], i));
+            let m = b.m.map(P::new);
+            let qo = m[0] * qi + m[1] * vi + m[4] * f0 + m[5] * f1 + m[6] * f2;
+            let vo = m[2] * qi + m[3] * vi + m[7] * f0 + m[8] * f1 + m[9] * f2;
+            qo.store(q, i);
+            vo.store(v, i);
+        }
+    }
+
+    fn pairs_two(&self, two: &[TwoW], base: usize, q: &mut [f64], v: &mut [f64], f: [&[f64]; 3]) {
+        for b in two {
+            let (i0, i1) = (base + b.i[0], base + b.i[1]);
+            let st = [
+                P::load(q, i0),
+                P::load(q, i1),
+                P::load(v, i0),
+                P::load(v, i1),
+            ];
+            let fs = f.map(|f| [P::load(f, i0), P::load(f, i1)]);
+            let row = |r: usize| {
+                let e = b.e[r].map(P::new);
+                let g = b.g[r].map(|g| g.map(P::new));
+                e[0] * st[0]
+                    + e[1] * st[1]
+                    + e[2] * st[2]
+                    + e[3] * st[3]
+                    + (g[0][0] * fs[0][0] + g[0][1] * fs[0][1])
+                    + (g[1][0] * fs[1][0] + g[1][1] * fs[1][1])
+                    + (g[2][0] * fs[2][0] + g[2][1] * fs[2][1])
+            };
+            let out = [row(0), row(1), row(2), row(3)];
+            out[0].store(q, i0);
+            out[1].store(q, i1);
+            out[2].store(v, i0);
+            out[3].store(v, i1);
+        }
+    }
+
+    /// [`Propagator::pairs`] with AVX: two of its W-lane blocks side by side in one register
+    /// where two follow each other, the same operations lane by lane (no FMA: a fused
+    /// multiply-add would round differently).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn pairs_avx(&self, base: usize, q: &mut [f64], v: &mut [f64], f: [&[f64]; 3]) {
+        use std::arch::x86_64::*;
+        let ld = |x: &[f64], i: usize| {
+            let x = &x[i..i + 2 * W];
+            // SAFETY: `x` holds four f64.
+            unsafe { _mm256_loadu_pd(x.as_ptr()) }
+        };
+        let st = |y: __m256d, x: &mut [f64], i: usize| {
+            let x = &mut x[i..i + 2 * W];
+            // SAFETY: `x` holds four f64.
+            unsafe { _mm256_storeu_pd(x.as_mut_ptr(), y) }
+        };
+        let c = |a: [f64; W], b: [f64; W]| _mm256_setr_pd(a[0], a[1], b[0], b[1]);
+        let (mul, add) = (_mm256_mul_pd, _mm256_add_pd);
+        let mut t = 0;
+        while t < self.one_w.len() {
+            let (a, b) = (&self.one_w[t], self.one_w.get(t + 1));
+            let Some(b) = b.filter(|b| b.i == a.i + W) else {
+                self.pairs_one(&self.one_w[t..t + 1], base, q, v, f);
+                t += 1;
+                continue;
+            };
+            let i = base + a.i;
+            let (qi, vi) = (ld(q, i), ld(v, i));
+            let (f0, f1, f2) = (ld(f[0], i), ld(f[1], i), ld(f[2], i));
+            let m: [__m256d; 10] = std::array::from_fn(|k| c(a.m[k], b.m[k]));
+            let sum = |x: [(__m256d, __m256d); 5]| {
+                let mut s = mul(x[0].0, x[0].1);
+                for &(p, r) in &x[1..] {
+                    s = add(s, mul(p, r));
+                }
+                s
+            };
+            let qo = sum([(m[0], qi), (m[1], vi), (m[4], f0), (m[5], f1), (m[6], f2)]);
+            let vo = sum([(m[2], qi), (m[3], vi), (m[7], f0), (m[8], f1), (m[9], f2)]);
+            st(qo, q, i);
+            st(vo, v, i);
+            t += 2;
+        }
+        let mut t = 0;
+        while t < self.two_w.len() {
+            let (a, b) = (&self.two_w[t], self.two_w.get(t + 1));
+            let Some(b) = b.filter(|b| b.i == [a.i[0] + W, a.i[1] + W]) else {
+                self.pairs_two(&self.two_w[t..t + 1], base, q, v, f);
+                t += 1;
+                continue;
+            };
+            let (i0, i1) = (base + a.i[0], base + a.i[1]);
+            let s = [ld(q, i0), ld(q, i1), ld(v, i0), ld(v, i1)];
+            let fs = f.map(|f| [ld(f, i0), ld(f, i1)]);
+            let row = |r: usize| {
+                let e: [__m256d; 4] = std::array::from_fn(|k| c(a.e[r][k], b.e[r][k]));
+                let g = |j: usize, k: usize| c(a.g[r][j][k], b.g[r][j][k]);
+                let mut o = mul(e[0], s[0]);
+                o = add(o, mul(e[1], s[1]));
+                o = add(o, mul(e[2], s[2]));
+                o = add(o, mul(e[3], s[3]));
+                for (j, fj) in fs.iter().enumerate() {
+                    o = add(o, add(mul(g(j, 0), fj[0]), mul(g(j, 1), fj[1])));
+                }
+                o
+            };
+            let out = [row(0), row(1), row(2), row(3)];
+            st(out[0], q, i0);
+            st(out[1], q, i1);
+            st(out[2], v, i0);
+            st(out[3], v, i1);
+            t += 2;
         }
     }
 }

@@ -28,7 +28,7 @@ use crate::propagator::Propagator;
 pub use crate::propagator::Unresolved;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 fmi2::variables! {
     /// Handles of the rail parameters `rail.*` (the fields of [`RailProps`]).
@@ -341,6 +341,9 @@ pub struct Basis {
     pub omega_max: f64,
     /// Zhai-method stability limit of the sub-step, s.
     pub dt_critical: f64,
+    /// [`Basis::one_mode_per_bin`], found on first use (so also after deserialization).
+    #[serde(skip)]
+    straight: OnceLock<bool>,
 }
 
 /// Spectral radius of one Zhai step (ψ = φ = ½) of ẍ + c ẋ + ω² x = 0 at step dt.
@@ -490,6 +493,16 @@ impl Basis {
             dst: Dst::new(nf),
             omega_max,
             dt_critical: lo,
+            straight: OnceLock::new(),
+        })
+    }
+
+    /// Whether mode k lands on bin k with sign +1 for every k (N_m = N_f): the folds between
+    /// modes and bins are then element by element, and the general fold's `0.0 + 1.0·x` and
+    /// `norm·1.0` can be written `0.0 + x` and `norm` for the same bits.
+    fn one_mode_per_bin(&self) -> bool {
+        *self.straight.get_or_init(|| {
+            self.nm == self.nf && (self.bins.iter().enumerate()).all(|(k, b)| *b == Some((k, 1.0)))
         })
     }
 
@@ -520,6 +533,7 @@ pub struct Work {
     x: Vec<Vec<f64>>,
     sines: Vec<f64>,
     cosines: Vec<f64>,
+    wheel_modes: WheelModes,
     dst: DstScratch,
     /// Modal forces at the three samples of an interval of the exact propagation.
     forcing: [Vec<f64>; 3],
@@ -529,6 +543,8 @@ pub struct Work {
     start: Option<(Loads, Vec<f64>)>,
     /// One block's state during the exact propagation.
     block: Vec<f64>,
+    /// The loads at the end of an exact step (a buffer).
+    end: Loads,
     /// When set, the direct O(N²) sums replace the FFTs (reference and benchmark).
     pub direct: bool,
 }
@@ -557,58 +573,189 @@ impl Work {
             self.x = vec![vec![0.0; nf]; 6];
             self.sines = vec![0.0; nm];
             self.cosines = vec![0.0; nm];
+            self.wheel_modes = WheelModes::default();
         }
     }
 }
 
-/// sin(kθ) for k = 1..n by complex rotation, re-anchored every 32 terms so the rounding error
-/// stays at a few ulps whatever n.
-fn sines_into(theta: f64, out: &mut [f64]) {
-    let (s1, c1) = theta.sin_cos();
-    let (mut s, mut c) = (0.0, 1.0);
-    for (i, o) in out.iter_mut().enumerate() {
-        let k = i + 1;
-        if k % 32 == 0 {
-            (s, c) = (k as f64 * theta).sin_cos();
-        } else {
-            (s, c) = (s * c1 + c * s1, c * c1 - s * s1);
-        }
-        *o = s;
+/// Angles advanced together by [`mode_values`].
+const LANES: usize = 4;
+
+/// sin(kθ) and cos(kθ) for k = 1..n and each θ of `theta`, into rows of n of `sin` and `cos`:
+/// by complex rotation, re-anchored every 32 terms so the rounding error stays at a few ulps
+/// whatever n. Each recurrence is a chain of dependent multiplications and additions, bound
+/// by their latency: [`LANES`] angles run side by side (and in vector registers), each lane
+/// doing exactly the operations of a recurrence of its own, so the values are the same bits.
+fn mode_values(theta: &[f64], n: usize, sin: &mut [f64], cos: &mut [f64]) {
+    let mut done = 0;
+    while theta.len() - done >= LANES {
+        lanes::<LANES>(&theta[done..done + LANES], n, sin, cos, done);
+        done += LANES;
+    }
+    for i in done..theta.len() {
+        lanes::<1>(&theta[i..i + 1], n, sin, cos, i);
     }
 }
 
-/// cos(kθ) for k = 1..n, like [`sines_into`].
-fn cosines_into(theta: f64, out: &mut [f64]) {
-    let (s1, c1) = theta.sin_cos();
-    let (mut s, mut c) = (0.0, 1.0);
-    for (i, o) in out.iter_mut().enumerate() {
+/// [`mode_values`] for the L angles `theta`, into rows `first..first + L`.
+fn lanes<const L: usize>(theta: &[f64], n: usize, sin: &mut [f64], cos: &mut [f64], first: usize) {
+    let t: [f64; L] = std::array::from_fn(|l| theta[l]);
+    let (mut s1, mut c1) = ([0.0; L], [0.0; L]);
+    for l in 0..L {
+        (s1[l], c1[l]) = t[l].sin_cos();
+    }
+    let (mut s, mut c) = ([0.0; L], [1.0; L]);
+    let (sin, cos) = (&mut sin[first * n..], &mut cos[first * n..]);
+    for i in 0..n {
         let k = i + 1;
         if k % 32 == 0 {
-            (s, c) = (k as f64 * theta).sin_cos();
+            for l in 0..L {
+                (s[l], c[l]) = (k as f64 * t[l]).sin_cos();
+            }
         } else {
-            (s, c) = (s * c1 + c * s1, c * c1 - s * s1);
+            for l in 0..L {
+                (s[l], c[l]) = (s[l] * c1[l] + c[l] * s1[l], c[l] * c1[l] - s[l] * s1[l]);
+            }
         }
-        *o = c;
+        for l in 0..L {
+            sin[l * n + i] = s[l];
+            cos[l * n + i] = c[l];
+        }
     }
+}
+
+/// The mode values at the wheels of the last wheel-force evaluation: the end of a step's
+/// wheel positions are where the FMU then reads the rail heads, and the values are a function
+/// of θ alone.
+#[derive(Default)]
+struct WheelModes {
+    /// Modes per row.
+    n: usize,
+    theta: Vec<f64>,
+    sin: Vec<f64>,
+    cos: Vec<f64>,
+}
+
+impl WheelModes {
+    /// The rows of `self.theta`.
+    fn fill(&mut self, n: usize) {
+        let len = self.theta.len() * n;
+        self.n = n;
+        self.sin.resize(len, 0.0);
+        self.cos.resize(len, 0.0);
+        mode_values(&self.theta, n, &mut self.sin, &mut self.cos);
+    }
+
+    /// Row of θ (the same bits), if the last evaluation had it.
+    fn find(&self, theta: f64, n: usize) -> Option<usize> {
+        if self.n != n {
+            return None;
+        }
+        self.theta
+            .iter()
+            .position(|t| t.to_bits() == theta.to_bits())
+    }
+}
+
+/// The 18 sums of [`Track::heads_at`] (both rails × z, y, φ × displacement, velocity, slope)
+/// with the mode values `sines`, `cosines` at the wheel, as `[(rail·3 + direction)][Σ sin·q,
+/// Σ sin·v, Σ (k + 1) cos·q]`. One pass over the modes: each sum is still taken in mode order
+/// from 0.0, so the results are the same bits as one sum after the other, but 18 chains of
+/// additions are in flight instead of 3 (each sum of 250 terms is bound by the latency of its
+/// additions).
+#[cfg(not(target_arch = "x86_64"))]
+fn head_sums(sines: &[f64], cosines: &[f64], q: &[f64], v: &[f64], nm: usize) -> [[f64; 3]; 6] {
+    let (q, v) = (&q[..6 * nm], &v[..6 * nm]);
+    let mut acc = [[0.0f64; 3]; 6];
+    for (k, (s, c)) in sines.iter().zip(cosines).take(nm).enumerate() {
+        let ck = c * (k + 1) as f64;
+        for (j, a) in acc.iter_mut().enumerate() {
+            let (qk, vk) = (q[j * nm + k], v[j * nm + k]);
+            a[0] += s * qk;
+            a[1] += s * vk;
+            a[2] += ck * qk;
+        }
+    }
+    acc
+}
+
+/// [`head_sums`] two sums to a vector register (SSE2, always there on x86-64): (Σ sin·q,
+/// Σ sin·v) of each row and the slope sums of two rows side by side. Each lane does the
+/// scalar operations in the scalar order, so the bits are the same; 18 scalar sums would
+/// need more registers than there are and spill.
+#[cfg(target_arch = "x86_64")]
+fn head_sums(sines: &[f64], cosines: &[f64], q: &[f64], v: &[f64], nm: usize) -> [[f64; 3]; 6] {
+    // SAFETY: SSE2 is part of every x86-64 target.
+    unsafe { head_sums_sse2(sines, cosines, q, v, nm) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "sse2")]
+fn head_sums_sse2(
+    sines: &[f64],
+    cosines: &[f64],
+    q: &[f64],
+    v: &[f64],
+    nm: usize,
+) -> [[f64; 3]; 6] {
+    use std::arch::x86_64::*;
+    let (sines, cosines) = (&sines[..nm], &cosines[..nm]);
+    let qr: [&[f64]; 6] = std::array::from_fn(|j| &q[j * nm..(j + 1) * nm]);
+    let vr: [&[f64]; 6] = std::array::from_fn(|j| &v[j * nm..(j + 1) * nm]);
+    let mut qv = [_mm_setzero_pd(); 6];
+    let mut sl = [_mm_setzero_pd(); 3];
+    for k in 0..nm {
+        let s = _mm_set1_pd(sines[k]);
+        let ck = _mm_set1_pd(cosines[k] * (k + 1) as f64);
+        let qk: [f64; 6] = std::array::from_fn(|j| qr[j][k]);
+        for j in 0..6 {
+            qv[j] = _mm_add_pd(qv[j], _mm_mul_pd(s, _mm_set_pd(vr[j][k], qk[j])));
+        }
+        for (i, a) in sl.iter_mut().enumerate() {
+            *a = _mm_add_pd(*a, _mm_mul_pd(ck, _mm_set_pd(qk[2 * i + 1], qk[2 * i])));
+        }
+    }
+    let lanes = |x: __m128d| {
+        let mut o = [0.0; 2];
+        // SAFETY: `o` holds two f64, and the store is the unaligned one.
+        unsafe { _mm_storeu_pd(o.as_mut_ptr(), x) };
+        o
+    };
+    std::array::from_fn(|j| {
+        let [sq, sv] = lanes(qv[j]);
+        [sq, sv, lanes(sl[j / 2])[j % 2]]
+    })
 }
 
 /// Rail motion at every fastener from the modal state: displacements into `ws.w`, velocities
 /// into `ws.wd`, per (rail, direction).
 fn synthesize(b: &Basis, ws: &mut Work, q: &[f64], v: &[f64]) {
     let nm = b.nm;
+    let straight = b.one_mode_per_bin();
     for r in 0..2 {
         for d in 0..3 {
             let i = r * 3 + d;
-            ws.cq.fill(0.0);
-            ws.cv.fill(0.0);
-            for k in 0..nm {
-                if let Some((bin, sg)) = b.bins[k] {
-                    ws.cq[bin] += sg * q[i * nm + k];
-                    ws.cv[bin] += sg * v[i * nm + k];
+            if straight {
+                let norm = b.norm[d];
+                let (qi, vi) = (&q[i * nm..][..nm], &v[i * nm..][..nm]);
+                for (c, x) in ws.cq.iter_mut().zip(qi) {
+                    *c = (0.0 + x) * norm;
                 }
-            }
-            for c in ws.cq.iter_mut().chain(ws.cv.iter_mut()) {
-                *c *= b.norm[d];
+                for (c, x) in ws.cv.iter_mut().zip(vi) {
+                    *c = (0.0 + x) * norm;
+                }
+            } else {
+                ws.cq.fill(0.0);
+                ws.cv.fill(0.0);
+                for k in 0..nm {
+                    if let Some((bin, sg)) = b.bins[k] {
+                        ws.cq[bin] += sg * q[i * nm + k];
+                        ws.cv[bin] += sg * v[i * nm + k];
+                    }
+                }
+                for c in ws.cq.iter_mut().chain(ws.cv.iter_mut()) {
+                    *c *= b.norm[d];
+                }
             }
             if ws.direct {
                 b.dst.synth_direct(&ws.cq, &mut ws.w[i]);
@@ -637,39 +784,86 @@ fn fastener_forces(b: &Basis, ws: &mut Work, loads: &Loads, mut deck: Option<&mu
         dk.mx.clear();
         dk.mx.resize(cfg.n_bridge, 0.0);
     }
-    for j in 0..b.nf {
-        let on_bridge = j >= cfg.n_approach && j < cfg.n_approach + cfg.n_bridge;
-        let ib = j.wrapping_sub(cfg.n_approach);
-        let dm = &loads.deck;
-        let seat = |v: &Vec<f64>| {
-            if on_bridge {
-                v.get(ib).copied().unwrap_or(0.0)
-            } else {
-                0.0
-            }
+    let (na, nb, nf) = (cfg.n_approach, cfg.n_bridge, b.nf);
+    let dm = &loads.deck;
+    let full = [&dm.uz, &dm.uy, &dm.rx, &dm.vz, &dm.vy, &dm.wx]
+        .iter()
+        .fold(nb, |m, v| m.min(v.len()));
+    let [f0, f1, f2, f3, f4, f5] = &mut ws.f[..] else {
+        unreachable!("six (rail, direction) rows")
+    };
+    let mut rows = [[f0, f1, f2], [f3, f4, f5]];
+    let k = Pads {
+        kv: fp.kv,
+        cv: fp.cv,
+        kh: fp.kh,
+        ch: fp.ch,
+        kt,
+        ct,
+        ar,
+    };
+    // Rail by rail: each deck resultant still takes rail L's share first, then rail R's.
+    for (r, f) in rows.iter_mut().enumerate() {
+        let yr = if r == 0 {
+            cfg.rail_offset
+        } else {
+            -cfg.rail_offset
         };
-        let (uz, uy, rx) = (seat(&dm.uz), seat(&dm.uy), seat(&dm.rx));
-        let (vz, vy, wx) = (seat(&dm.vz), seat(&dm.vy), seat(&dm.wx));
-        for r in 0..2 {
-            let yr = if r == 0 {
-                cfg.rail_offset
+        let w: [&[f64]; 3] = std::array::from_fn(|d| &ws.w[r * 3 + d][..nf]);
+        let wd: [&[f64]; 3] = std::array::from_fn(|d| &ws.wd[r * 3 + d][..nf]);
+        let [fz, fy, fm] = f.each_mut().map(|v| &mut v[..nf]);
+        let rail = |j: usize| [w[0][j], w[1][j], w[2][j], wd[0][j], wd[1][j], wd[2][j]];
+        for j in (0..na).chain(na + nb..nf) {
+            let (z, y, m) = k.forces(rail(j), [0.0; 6], yr);
+            fz[j] = z;
+            fy[j] = y;
+            fm[j] = m + ar * y;
+        }
+        for ib in 0..nb {
+            let j = na + ib;
+            let seat = if ib < full {
+                [
+                    dm.uz[ib], dm.uy[ib], dm.rx[ib], dm.vz[ib], dm.vy[ib], dm.wx[ib],
+                ]
             } else {
-                -cfg.rail_offset
+                let at = |v: &Vec<f64>| v.get(ib).copied().unwrap_or(0.0);
+                [&dm.uz, &dm.uy, &dm.rx, &dm.vz, &dm.vy, &dm.wx].map(at)
             };
-            let (z, y, p) = (ws.w[r * 3][j], ws.w[r * 3 + 1][j], ws.w[r * 3 + 2][j]);
-            let (zd, yd, pd) = (ws.wd[r * 3][j], ws.wd[r * 3 + 1][j], ws.wd[r * 3 + 2][j]);
-            let fz = -fp.kv * (z - uz - yr * rx) - fp.cv * (zd - vz - yr * wx);
-            let fy = -fp.kh * (y + ar * p - uy) - fp.ch * (yd + ar * pd - vy);
-            let m_pads = -kt * (p - rx) - ct * (pd - wx);
-            ws.f[r * 3][j] = fz;
-            ws.f[r * 3 + 1][j] = fy;
-            ws.f[r * 3 + 2][j] = m_pads + ar * fy;
-            if on_bridge && let Some(dk) = deck.as_deref_mut() {
-                dk.fz[ib] -= fz;
-                dk.fy[ib] -= fy;
-                dk.mx[ib] += -yr * fz - m_pads;
+            let (z, y, m_pads) = k.forces(rail(j), seat, yr);
+            fz[j] = z;
+            fy[j] = y;
+            fm[j] = m_pads + ar * y;
+            if let Some(dk) = deck.as_deref_mut() {
+                dk.fz[ib] -= z;
+                dk.fy[ib] -= y;
+                dk.mx[ib] += -yr * z - m_pads;
             }
         }
+    }
+}
+
+/// The fastener constants of [`fastener_forces`].
+struct Pads {
+    kv: f64,
+    cv: f64,
+    kh: f64,
+    ch: f64,
+    kt: f64,
+    ct: f64,
+    ar: f64,
+}
+
+impl Pads {
+    /// (F_z, F_y, M_pads) on a rail at (z, y, φ, ż, ẏ, φ̇) over a seat at
+    /// (u_z, u_y, r_x, v_z, v_y, ω_x), the rail's seat at Y = `yr`.
+    #[inline(always)]
+    fn forces(&self, rail: [f64; 6], seat: [f64; 6], yr: f64) -> (f64, f64, f64) {
+        let [z, y, p, zd, yd, pd] = rail;
+        let [uz, uy, rx, vz, vy, wx] = seat;
+        let fz = -self.kv * (z - uz - yr * rx) - self.cv * (zd - vz - yr * wx);
+        let fy = -self.kh * (y + self.ar * p - uy) - self.ch * (yd + self.ar * pd - vy);
+        let m_pads = -self.kt * (p - rx) - self.ct * (pd - wx);
+        (fz, fy, m_pads)
     }
 }
 
@@ -679,12 +873,21 @@ fn add_wheel_forces(b: &Basis, ws: &mut Work, loads: &Loads, out: &mut [f64]) {
     let cfg = &b.cfg;
     let nm = b.nm;
     let (x0, l) = (cfg.x_start(), cfg.length());
-    for w in &loads.wheels {
+    let on_rail = |w: &WheelLoad| {
         let u = (w.x - x0) / l;
-        if !(u > 0.0 && u < 1.0) {
-            continue;
-        }
-        sines_into(PI * u, &mut ws.sines);
+        (u > 0.0 && u < 1.0).then_some(PI * u)
+    };
+    let wm = &mut ws.wheel_modes;
+    wm.theta.clear();
+    wm.theta.extend(loads.wheels.iter().filter_map(on_rail));
+    wm.fill(nm);
+    for (row, w) in loads
+        .wheels
+        .iter()
+        .filter(|w| on_rail(w).is_some())
+        .enumerate()
+    {
+        let sines = &wm.sin[row * nm..][..nm];
         for r in 0..2 {
             let load = [-w.p[r], w.q[r], -(w.p[r] * w.e[r] + w.q[r] * cfg.rail.h)];
             for d in 0..3 {
@@ -693,7 +896,7 @@ fn add_wheel_forces(b: &Basis, ws: &mut Work, loads: &Loads, out: &mut [f64]) {
                     continue;
                 }
                 let o = &mut out[(r * 3 + d) * nm..][..nm];
-                for (ok, s) in o.iter_mut().zip(&ws.sines) {
+                for (ok, s) in o.iter_mut().zip(sines) {
                     *ok += g * s;
                 }
             }
@@ -714,12 +917,29 @@ fn external_forces(b: &Basis, ws: &mut Work, loads: &Loads, out: &mut [f64]) {
     // B = k_v r_x + c_v ω_x, C = k_h u_y + c_h v_y; rail L's vertical seat force is A + d·B,
     // rail R's A − d·B, the lateral one C, the pads' moment b_r²·B + a_r·C.
     // f[3] stays zero: the partner of C in the second paired transform.
-    for v in ws.f[..4].iter_mut() {
-        v.fill(0.0);
-    }
     let dm = &loads.deck;
-    for ib in 0..cfg.n_bridge {
-        let j = cfg.n_approach + ib;
+    let (na, nb) = (cfg.n_approach, cfg.n_bridge);
+    // The bridge fasteners' seats that have all six inputs, element by element; a shorter
+    // deck input leaves the rest at rest.
+    let full = [&dm.uz, &dm.vz, &dm.rx, &dm.wx, &dm.uy, &dm.vy]
+        .iter()
+        .fold(nb, |m, v| m.min(v.len()));
+    for v in ws.f[..3].iter_mut() {
+        v[..na].fill(0.0);
+        v[na + full..].fill(0.0);
+    }
+    ws.f[3].fill(0.0);
+    let seat = |f: &mut Vec<f64>, k: f64, c: f64, u: &[f64], v: &[f64]| {
+        let f = &mut f[na..na + full];
+        for ((f, u), v) in f.iter_mut().zip(&u[..full]).zip(&v[..full]) {
+            *f = k * u + c * v;
+        }
+    };
+    seat(&mut ws.f[0], fp.kv, fp.cv, &dm.uz, &dm.vz);
+    seat(&mut ws.f[1], fp.kv, fp.cv, &dm.rx, &dm.wx);
+    seat(&mut ws.f[2], fp.kh, fp.ch, &dm.uy, &dm.vy);
+    for ib in full..nb {
+        let j = na + ib;
         let at = |v: &Vec<f64>| v.get(ib).copied().unwrap_or(0.0);
         ws.f[0][j] = fp.kv * at(&dm.uz) + fp.cv * at(&dm.vz);
         ws.f[1][j] = fp.kv * at(&dm.rx) + fp.cv * at(&dm.wx);
@@ -742,8 +962,22 @@ fn external_forces(b: &Basis, ws: &mut Work, loads: &Loads, out: &mut [f64]) {
         }
     }
     let d = cfg.rail_offset;
+    let straight = b.one_mode_per_bin();
     for r in 0..2 {
         let y = if r == 0 { d } else { -d };
+        if straight {
+            let (xa, xb, xc) = (&ws.x[0][..nm], &ws.x[1][..nm], &ws.x[2][..nm]);
+            let (oz, rest) = out[r * 3 * nm..][..3 * nm].split_at_mut(nm);
+            let (oy, op) = rest.split_at_mut(nm);
+            let (nz, ny, np) = (b.norm[0], b.norm[1], b.norm[2]);
+            let bb = br * br;
+            for k in 0..nm {
+                oz[k] = nz * (xa[k] + y * xb[k]);
+                oy[k] = ny * xc[k];
+                op[k] = np * (bb * xb[k] + ar * xc[k]);
+            }
+            continue;
+        }
         for k in 0..nm {
             let (fz, fy, fp) = match b.bins[k] {
                 Some((bin, sg)) => {
@@ -1076,7 +1310,8 @@ impl Track {
         let (nf, nm) = (b.nf, b.nm);
         let l = b.cfg.length();
         loads_at(h, loads);
-        let end = loads.clone();
+        let mut end = std::mem::take(&mut self.work.end);
+        end.clone_from(loads);
         loads_at(0.0, loads);
         let travel = loads
             .wheels
@@ -1104,8 +1339,8 @@ impl Track {
         };
         let ws = &mut self.work;
         ws.ensure(nf, nm);
+        // Every entry is written before it is read (external_forces sets all of `out`).
         for f in ws.forcing.iter_mut() {
-            f.clear();
             f.resize(6 * nm, 0.0);
         }
         let mut forcing = std::mem::take(&mut ws.forcing);
@@ -1114,17 +1349,24 @@ impl Track {
             Some((l0, f0)) if l0 == loads => forcing[0].copy_from_slice(f0),
             _ => {
                 external_forces(&b, ws, loads, &mut forcing[0]);
-                ws.start = Some((loads.clone(), forcing[0].clone()));
+                match &mut ws.start {
+                    Some((l0, f0)) => {
+                        l0.clone_from(loads);
+                        f0.clone_from(&forcing[0]);
+                    }
+                    start => *start = Some((loads.clone(), forcing[0].clone())),
+                }
             }
         }
-        let mut end = Some(end);
         for s in 0..n {
             let t0 = s as f64 * dt;
             loads_at(t0 + 0.5 * dt, loads);
             external_forces(&b, ws, loads, &mut forcing[1]);
-            match end.take().filter(|_| s + 1 == n) {
-                Some(e) => *loads = e,
-                None => loads_at(t0 + dt, loads),
+            // Over several intervals the last end is sampled again at t0 + dt, as before.
+            if n == 1 {
+                std::mem::swap(loads, &mut end);
+            } else {
+                loads_at(t0 + dt, loads);
             }
             external_forces(&b, ws, loads, &mut forcing[2]);
             prop.apply(
@@ -1141,6 +1383,7 @@ impl Track {
         fastener_forces(&b, ws, loads, Some(deck));
         ws.forcing = forcing;
         ws.block = block;
+        ws.end = end;
         // Zhai's two-step formula restarts if it is used next.
         self.last_dt = 0.0;
         Ok(n)
@@ -1170,8 +1413,8 @@ impl Track {
         }
         let nm = b.nm;
         self.work.ensure(b.nf, nm);
-        sines_into(PI * u, &mut self.work.sines);
-        cosines_into(PI * u, &mut self.work.cosines);
+        let ws = &mut self.work;
+        mode_values(&[PI * u], nm, &mut ws.sines, &mut ws.cosines);
         let mut disp = [0.0; 3];
         let mut vel = [0.0; 3];
         let mut slope = [0.0; 3];
@@ -1223,31 +1466,20 @@ impl Track {
         }
         let nm = b.nm;
         self.work.ensure(b.nf, nm);
-        sines_into(PI * u, &mut self.work.sines);
-        cosines_into(PI * u, &mut self.work.cosines);
-        let dk = PI / l;
-        // The 18 sums (both rails × z, y, φ × displacement, velocity, slope) in one pass over
-        // the modes: each is still summed in mode order from 0.0, so the results are the
-        // same bits as one sum after the other, but 18 chains of additions are in flight
-        // instead of 3 (each sum of 250 terms is bound by the latency of its additions).
-        let (q, v) = (&self.q[..6 * nm], &self.v[..6 * nm]);
-        let mut acc = [[0.0f64; 3]; 6];
-        for (k, (s, c)) in self
-            .work
-            .sines
-            .iter()
-            .zip(&self.work.cosines)
-            .take(nm)
-            .enumerate()
-        {
-            let ck = c * (k + 1) as f64;
-            for (j, a) in acc.iter_mut().enumerate() {
-                let (qk, vk) = (q[j * nm + k], v[j * nm + k]);
-                a[0] += s * qk;
-                a[1] += s * vk;
-                a[2] += ck * qk;
+        let ws = &mut self.work;
+        let theta = PI * u;
+        let (sines, cosines) = match ws.wheel_modes.find(theta, nm) {
+            Some(row) => (
+                &ws.wheel_modes.sin[row * nm..][..nm],
+                &ws.wheel_modes.cos[row * nm..][..nm],
+            ),
+            None => {
+                mode_values(&[theta], nm, &mut ws.sines, &mut ws.cosines);
+                (&ws.sines[..], &ws.cosines[..])
             }
-        }
+        };
+        let dk = PI / l;
+        let acc = head_sums(sines, cosines, &self.q, &self.v, nm);
         for (r, o) in out.iter_mut().enumerate() {
             let (mut disp, mut vel, mut slope) = ([0.0; 3], [0.0; 3], [0.0; 3]);
             for d in 0..3 {
