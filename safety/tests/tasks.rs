@@ -254,6 +254,64 @@ fn searches_that_need_the_same_case_at_once_share_it() {
     assert_eq!(found, ["found", "found"], "{critical}");
 }
 
+/// `crosswind sweep --quiet FILE` started with TMPDIR = `tmp`, its output piped.
+fn crosswind_in(tmp: &Path) -> impl Fn(&Path) -> std::process::Child + '_ {
+    move |file: &Path| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_crosswind"))
+            .args(["sweep", "--quiet"])
+            .arg(file)
+            .env("TMPDIR", tmp)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    }
+}
+
+/// The finished case records (`cases/<id>.json`, not the runs' sidecars) of sweep output `out`.
+fn case_records(out: &Path) -> Vec<PathBuf> {
+    let Ok(d) = std::fs::read_dir(out.join("cases")) else {
+        return vec![];
+    };
+    d.map(|e| e.unwrap().path())
+        .filter(|p| {
+            p.extension().is_some_and(|x| x == "json")
+                && !p.to_string_lossy().ends_with(".csv.json")
+        })
+        .collect()
+}
+
+/// Every table and plot of `reference` equals `out`'s byte for byte (more than `at_least`).
+fn assert_same_outputs(reference: &Path, out: &Path, at_least: usize) {
+    let mut compared = 0;
+    for e in std::fs::read_dir(reference).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "csv" || x == "svg") {
+            let name = p.file_name().unwrap();
+            assert!(
+                std::fs::read(&p).unwrap() == std::fs::read(out.join(name)).unwrap(),
+                "{name:?} differs from the uninterrupted sweep's"
+            );
+            compared += 1;
+        }
+    }
+    assert!(compared > at_least, "only {compared} files compared");
+}
+
+/// No `.part` or `.lock` in sweep output `out`, nothing in `tmp`.
+fn assert_nothing_temporary(out: &Path, tmp: &Path) {
+    let leftovers: Vec<String> = ["", "cases", "tasks"]
+        .iter()
+        .filter_map(|d| std::fs::read_dir(out.join(d)).ok())
+        .flatten()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".part") || n.ends_with(".lock"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    let left: Vec<_> = std::fs::read_dir(tmp).unwrap().collect();
+    assert!(left.is_empty(), "TMPDIR still holds {left:?}");
+}
+
 /// A `crosswind sweep` killed with SIGKILL mid-run and started again reuses the finished
 /// cases, runs the rest, and ends with the tables and plots of an uninterrupted sweep byte for
 /// byte; every file left by the killed one is whole (case records, CSVs and sidecars), and
@@ -275,33 +333,14 @@ fn a_sweep_killed_and_restarted_ends_as_an_uninterrupted_one() {
     };
     let tmp = dir.path().join("tmp");
     std::fs::create_dir(&tmp).unwrap();
-    let crosswind = |file: &Path| {
-        std::process::Command::new(env!("CARGO_BIN_EXE_crosswind"))
-            .args(["sweep", "--quiet"])
-            .arg(file)
-            .env("TMPDIR", &tmp)
-            .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .unwrap()
-    };
+    let crosswind = crosswind_in(&tmp);
     let reference = make("reference");
     let o = crosswind(&reference).wait_with_output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
     let killed = make("killed");
     let out = dir.path().join("killed");
-    let records = || -> Vec<PathBuf> {
-        let Ok(d) = std::fs::read_dir(out.join("cases")) else {
-            return vec![];
-        };
-        d.map(|e| e.unwrap().path())
-            .filter(|p| {
-                p.extension().is_some_and(|x| x == "json")
-                    && !p.to_string_lossy().ends_with(".csv.json")
-            })
-            .collect()
-    };
+    let records = || case_records(&out);
     let mut child = crosswind(&killed);
     let t = std::time::Instant::now();
     while records().len() < 2 {
@@ -333,29 +372,8 @@ fn a_sweep_killed_and_restarted_ends_as_an_uninterrupted_one() {
     let o = crosswind(&killed).wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
-    let ref_out = dir.path().join("reference");
-    let mut compared = 0;
-    for e in std::fs::read_dir(&ref_out).unwrap() {
-        let p = e.unwrap().path();
-        if p.extension().is_some_and(|x| x == "csv" || x == "svg") {
-            let name = p.file_name().unwrap();
-            assert!(
-                std::fs::read(&p).unwrap() == std::fs::read(out.join(name)).unwrap(),
-                "{name:?} differs from the uninterrupted sweep's"
-            );
-            compared += 1;
-        }
-    }
-    assert!(compared > 10, "only {compared} files compared");
-    let leftovers: Vec<String> = ["", "cases", "tasks"]
-        .iter()
-        .flat_map(|d| std::fs::read_dir(out.join(d)).unwrap())
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n.ends_with(".part") || n.ends_with(".lock"))
-        .collect();
-    assert!(leftovers.is_empty(), "{leftovers:?}");
-    let left: Vec<_> = std::fs::read_dir(&tmp).unwrap().collect();
-    assert!(left.is_empty(), "TMPDIR still holds {left:?}");
+    assert_same_outputs(&dir.path().join("reference"), &out, 10);
+    assert_nothing_temporary(&out, &tmp);
 }
 
 /// A `crosswind sweep` stopped by SIGINT while its bisection runs exits with status 130 at the
@@ -377,33 +395,14 @@ fn a_sweep_stopped_by_sigint_records_only_what_it_finished() {
     };
     let tmp = dir.path().join("tmp");
     std::fs::create_dir(&tmp).unwrap();
-    let crosswind = |file: &Path| {
-        std::process::Command::new(env!("CARGO_BIN_EXE_crosswind"))
-            .args(["sweep", "--quiet"])
-            .arg(file)
-            .env("TMPDIR", &tmp)
-            .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .unwrap()
-    };
+    let crosswind = crosswind_in(&tmp);
     let reference = make("reference");
     let o = crosswind(&reference).wait_with_output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
     let stopped = make("stopped");
     let out = dir.path().join("stopped");
-    let records = || -> usize {
-        let Ok(d) = std::fs::read_dir(out.join("cases")) else {
-            return 0;
-        };
-        d.map(|e| e.unwrap().path())
-            .filter(|p| {
-                p.extension().is_some_and(|x| x == "json")
-                    && !p.to_string_lossy().ends_with(".csv.json")
-            })
-            .count()
-    };
+    let records = || case_records(&out).len();
     let child = crosswind(&stopped);
     let t = std::time::Instant::now();
     // The two grid cases finished: the search is under way.
@@ -424,30 +423,9 @@ fn a_sweep_stopped_by_sigint_records_only_what_it_finished() {
     assert_eq!(o.status.code(), Some(130), "{err}");
     assert!(err.contains("stopped by signal 2"), "{err}");
     assert!(!out.join("critical.csv").exists());
-    let leftovers: Vec<String> = ["", "cases", "tasks"]
-        .iter()
-        .filter_map(|d| std::fs::read_dir(out.join(d)).ok())
-        .flatten()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n.ends_with(".part") || n.ends_with(".lock"))
-        .collect();
-    assert!(leftovers.is_empty(), "{leftovers:?}");
-    let left: Vec<_> = std::fs::read_dir(&tmp).unwrap().collect();
-    assert!(left.is_empty(), "TMPDIR still holds {left:?}");
+    assert_nothing_temporary(&out, &tmp);
 
     let o = crosswind(&stopped).wait_with_output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let mut compared = 0;
-    for e in std::fs::read_dir(dir.path().join("reference")).unwrap() {
-        let p = e.unwrap().path();
-        if p.extension().is_some_and(|x| x == "csv" || x == "svg") {
-            let name = p.file_name().unwrap();
-            assert!(
-                std::fs::read(&p).unwrap() == std::fs::read(out.join(name)).unwrap(),
-                "{name:?} differs from the uninterrupted sweep's"
-            );
-            compared += 1;
-        }
-    }
-    assert!(compared > 5, "only {compared} files compared");
+    assert_same_outputs(&dir.path().join("reference"), &out, 5);
 }

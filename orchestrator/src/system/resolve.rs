@@ -435,18 +435,7 @@ impl<'a> Resolver<'a> {
 
     /// `master.order`: every instance exactly once.
     fn order(&self, names: &[String], inst: &Instances) -> Result<Vec<usize>> {
-        let mut o = Vec::new();
-        for (k, n) in names.iter().enumerate() {
-            let jp = format!("master.order[{k}]");
-            let &i = inst
-                .index
-                .get(n.as_str())
-                .ok_or_else(|| self.err(&jp, format!("no instance {n:?}")))?;
-            if o.contains(&i) {
-                return Err(self.err(&jp, format!("{n} is listed twice")));
-            }
-            o.push(i);
-        }
+        let o = self.instance_list("master.order", names, inst)?;
         if o.len() != inst.names.len() {
             return Err(self.err("master.order", "must list every instance exactly once"));
         }
@@ -456,19 +445,24 @@ impl<'a> Resolver<'a> {
     /// `master.iteration.accelerate`: known instances, each once (an empty list is left to
     /// [`Settings::validate`]).
     fn accelerate(&self, names: &[String], inst: &Instances) -> Result<Vec<usize>> {
-        let mut a = Vec::new();
+        self.instance_list("master.iteration.accelerate", names, inst)
+    }
+
+    /// The unit indices of a list of instance names at JSON path `field`: each known, each once.
+    fn instance_list(&self, field: &str, names: &[String], inst: &Instances) -> Result<Vec<usize>> {
+        let mut o = Vec::new();
         for (k, n) in names.iter().enumerate() {
-            let jp = format!("master.iteration.accelerate[{k}]");
+            let jp = format!("{field}[{k}]");
             let &i = inst
                 .index
                 .get(n.as_str())
                 .ok_or_else(|| self.err(&jp, format!("no instance {n:?}")))?;
-            if a.contains(&i) {
+            if o.contains(&i) {
                 return Err(self.err(&jp, format!("{n} is listed twice")));
             }
-            a.push(i);
+            o.push(i);
         }
-        Ok(a)
+        Ok(o)
     }
 
     /// The CSV path (refused if the run reads it) and the row interval.
