@@ -577,30 +577,7 @@ impl<M: Model> Machine<M> {
             return Ok(());
         }
         self.check_refs(vr, ty)?;
-        let settable = |r: &Vr| self.access[*r as usize].is_some_and(|a| a.settable[pi]);
-        // While stepping, a set parameter (a tunable one) takes effect at once: its range is
-        // checked here, as at fmi2ExitInitializationMode for the others.
-        let in_range = |(i, r): (usize, &Vr)| {
-            phase != Phase::Stepping
-                || !self.access[*r as usize].is_some_and(|a| a.ranged)
-                || value(i)
-                    .as_ref()
-                    .and_then(as_number)
-                    .is_none_or(|x| self.table.get(*r).is_some_and(|v| v.range.contains(x)))
-        };
-        if vr.iter().all(settable)
-            && (0..vr.len()).all(|i| value(i).is_some())
-            && vr.iter().enumerate().all(in_range)
-        {
-            for (i, &r) in vr.iter().enumerate() {
-                if let Some(v) = value(i) {
-                    self.core.values.set_any(r, ty, v);
-                }
-            }
-            self.core.dirty = true;
-            return Ok(());
-        }
-        // Something is refused: the checks again, one by one, for the message.
+        // Something is refused: the checks one by one, for the message.
         let mut new = Vec::with_capacity(vr.len());
         for (i, &r) in vr.iter().enumerate() {
             let var = self.table.get(r).expect("checked by check_refs");
