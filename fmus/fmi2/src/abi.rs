@@ -471,6 +471,34 @@ pub unsafe fn set<M: Model, T: Copy>(
     }
 }
 
+/// `fmi2SetReal`: as [`set`], with the values read as one slice ([`Machine::set_real`]).
+pub unsafe fn set_real<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    n: usize,
+    input: *const Fmi2Real,
+) -> Fmi2Status {
+    const F: &str = "fmi2SetReal";
+    unsafe {
+        guard::<M>(c, F, |inst| {
+            if let Err(r) = inst.machine.allowed(SETTABLE) {
+                return inst.refused(F, r);
+            }
+            let list = match refs(inst, F, vr, n, input.is_null()) {
+                Ok(l) => l,
+                Err(s) => return s,
+            };
+            let x: &[f64] = if list.is_empty() {
+                &[]
+            } else {
+                std::slice::from_raw_parts(input, n)
+            };
+            let r = inst.machine.set_real(list, x);
+            inst.status(F, r)
+        })
+    }
+}
+
 /// States in which some variable can be set.
 const SETTABLE: &[State] = &[
     State::Instantiated,

@@ -209,11 +209,7 @@ macro_rules! export_fmu {
                 n: usize,
                 v: *const Fmi2Real,
             ) -> Fmi2Status {
-                unsafe {
-                    abi::set::<M, _>(c, "fmi2SetReal", vr, n, v, $crate::VarType::Real, |x| {
-                        Some($crate::Value::Real(x))
-                    })
-                }
+                unsafe { abi::set_real::<M>(c, vr, n, v) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2SetInteger(

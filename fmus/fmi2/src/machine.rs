@@ -607,6 +607,32 @@ impl<M: Model> Machine<M> {
         Ok(())
     }
 
+    /// `fmi2SetReal`: [`Machine::set`] for Reals, with the common case (every reference a
+    /// Real settable now, and while stepping no parameter out of its range) checked and written
+    /// straight from the host's array: an iterating master sets thousands of inputs per
+    /// iteration. Anything else takes [`Machine::set`], for the same result and message.
+    pub fn set_real(&mut self, vr: &[Vr], x: &[f64]) -> Outcome {
+        debug_assert_eq!(vr.len(), x.len());
+        if let Some(phase) = self.phase() {
+            let pi = phase_index(phase);
+            let stepping = phase == Phase::Stepping;
+            let fine = vr.iter().zip(x).all(|(&r, &v)| {
+                matches!(self.access.get(r as usize), Some(Some(a))
+                    if a.ty == VarType::Real
+                        && a.settable[pi]
+                        && (!stepping
+                            || !a.ranged
+                            || self.table.get(r).is_some_and(|var| var.range.contains(v))))
+            });
+            if fine {
+                self.core.values.set_reals(vr, x);
+                self.core.dirty = true;
+                return Ok(());
+            }
+        }
+        self.set(vr, VarType::Real, |i| Some(Value::Real(x[i])))
+    }
+
     /// `fmi2SetRealInputDerivatives`: element i has derivative order `order(i)` (only 1 is
     /// supported) and value `der(i)` (the input's unit per second), for the next step only.
     pub fn set_real_input_derivatives(

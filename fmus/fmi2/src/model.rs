@@ -77,6 +77,7 @@ impl Values {
     /// Sets the time derivative of Real input `vr` for the coming step, as
     /// `fmi2SetRealInputDerivatives` does (public for hosts that drive a model in-process,
     /// e.g. `cosim::inprocess`).
+    #[inline]
     pub fn set_der(&mut self, vr: Vr, d: f64) {
         self.der[vr as usize] = d;
     }
@@ -118,6 +119,13 @@ impl Values {
     #[inline]
     pub fn set<T: Scalar>(&mut self, h: Var<T>, x: T) {
         T::set(self, h.vr(), x)
+    }
+    /// Writes Real values whose references the caller checked.
+    #[inline]
+    pub(crate) fn set_reals(&mut self, vr: &[Vr], x: &[f64]) {
+        for (&r, &v) in vr.iter().zip(x) {
+            self.real[r as usize] = v;
+        }
     }
     pub(crate) fn set_any(&mut self, vr: Vr, t: VarType, x: Value) {
         let i = vr as usize;

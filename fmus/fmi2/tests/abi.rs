@@ -115,12 +115,9 @@ fn get_real(c: Fmi2Component, vr: u32) -> (i32, f64) {
     (s, x)
 }
 
+/// As the exported fmi2SetReal does.
 fn set_real(c: Fmi2Component, vr: u32, x: f64) -> i32 {
-    unsafe {
-        abi::set::<Probe, _>(c, "fmi2SetReal", &vr, 1, &x, VarType::Real, |v| {
-            Some(Value::Real(v))
-        })
-    }
+    unsafe { abi::set_real::<Probe>(c, &vr, 1, &x) }
 }
 
 fn step(c: Fmi2Component, t: f64, h: f64) -> i32 {
@@ -256,17 +253,7 @@ fn set_rules_follow_causality_and_variability() {
     // A rejected element rejects the whole call.
     let vrs = [U, X];
     let vals = [7.0, 7.0];
-    let s = unsafe {
-        abi::set::<Probe, f64>(
-            c,
-            "fmi2SetReal",
-            vrs.as_ptr(),
-            2,
-            vals.as_ptr(),
-            VarType::Real,
-            |v| Some(Value::Real(v)),
-        )
-    };
+    let s = unsafe { abi::set_real::<Probe>(c, vrs.as_ptr(), 2, vals.as_ptr()) };
     assert_eq!(s, ERROR);
     assert_eq!(step(c, 0.0, 0.5), OK);
     assert_eq!(

@@ -208,26 +208,30 @@ fn a_get_in_initialization_mode_does_not_compute_from_a_refused_value() {
 
 #[test]
 fn a_tunable_parameter_is_checked_at_each_set_while_stepping() {
-    let mut m = with(GAIN, 2.0);
-    m.exit_initialization(&mut quiet()).unwrap();
-    m.set(&[GAIN], VarType::Real, |_| Some(Value::Real(5.0)))
-        .unwrap();
-    assert_eq!(m.values().real(GAIN), 5.0);
-    // Refused: the whole set, so the value stays as it was, and the state too.
-    let e = m
-        .set(&[GAIN], VarType::Real, |_| Some(Value::Real(5.5)))
-        .unwrap_err();
-    assert_eq!(
-        e.message,
-        "parameter gain = 5.5 is outside its range [0, 5]"
-    );
-    assert!(
-        m.set(&[GAIN], VarType::Real, |_| Some(Value::Real(f64::NAN)))
-            .is_err()
-    );
-    assert_eq!(m.values().real(GAIN), 5.0);
-    assert_eq!(m.state(), State::StepComplete);
-    m.do_step(0.0, 0.1, &mut quiet()).unwrap();
+    // Through the generic setter and through `set_real` (what fmi2SetReal calls): the same.
+    for real_path in [false, true] {
+        let set = |m: &mut Machine<Ranged>, x: f64| {
+            if real_path {
+                m.set_real(&[GAIN], &[x])
+            } else {
+                m.set(&[GAIN], VarType::Real, |_| Some(Value::Real(x)))
+            }
+        };
+        let mut m = with(GAIN, 2.0);
+        m.exit_initialization(&mut quiet()).unwrap();
+        set(&mut m, 5.0).unwrap();
+        assert_eq!(m.values().real(GAIN), 5.0);
+        // Refused: the whole set, so the value stays as it was, and the state too.
+        let e = set(&mut m, 5.5).unwrap_err();
+        assert_eq!(
+            e.message,
+            "parameter gain = 5.5 is outside its range [0, 5]"
+        );
+        assert!(set(&mut m, f64::NAN).is_err());
+        assert_eq!(m.values().real(GAIN), 5.0);
+        assert_eq!(m.state(), State::StepComplete);
+        m.do_step(0.0, 0.1, &mut quiet()).unwrap();
+    }
 }
 
 #[test]
