@@ -65,9 +65,14 @@ struct Passage {
     units: Vec<UnitTime>,
     acceleration_s: f64,
     exchange_s: f64,
+    /// The part of `exchange_s` inside the units' set/get calls.
+    exchange_calls_s: f64,
     state_s: f64,
-    /// Steps' wall time minus the units' do_step time: everything the master does.
+    /// Steps' wall time minus the units' do_step time: everything outside the FMUs' steps.
     master_s: f64,
+    /// `master_s` without the units' set/get and state calls: the master's own code, outside
+    /// every FMU call.
+    master_own_s: f64,
     #[serde(skip)]
     rows: Vec<f64>,
 }
@@ -133,8 +138,11 @@ fn run_spec(
             .collect(),
         acceleration_s: s.timing.acceleration,
         exchange_s: s.timing.exchange,
+        exchange_calls_s: s.timing.exchange_calls,
         state_s: s.timing.state,
         master_s: steps_wall_s - step_total,
+        // The state account is its loops over the units' save/restore calls.
+        master_own_s: steps_wall_s - step_total - s.timing.exchange_calls - s.timing.state,
         rows,
     })
 }
@@ -142,8 +150,9 @@ fn run_spec(
 fn describe(p: &Passage) -> String {
     let t = |x: f64| 100.0 * x / p.steps_wall_s;
     format!(
-        "{:>9}: wall {:.3} s (cpu {:.3} s, init {:.3} s); {:.2} iterations/step (max {}); master \
-         {:.1} % (acceleration {:.1} %, exchange {:.1} %, state {:.1} %); {}",
+        "{:>9}: wall {:.3} s (cpu {:.3} s, init {:.3} s); {:.2} iterations/step (max {}); outside \
+         the steps {:.1} % (acceleration {:.1} %, exchange {:.1} % of which calls {:.1} %, state \
+         {:.1} %; the master's own code {:.1} %); {}",
         p.mode,
         p.wall_s,
         p.cpu_s.unwrap_or(f64::NAN),
@@ -153,7 +162,9 @@ fn describe(p: &Passage) -> String {
         t(p.master_s),
         t(p.acceleration_s),
         t(p.exchange_s),
+        t(p.exchange_calls_s),
         t(p.state_s),
+        t(p.master_own_s),
         p.units
             .iter()
             .map(|u| format!("{} {:.1} %", u.name, t(u.step_s)))
@@ -630,12 +641,14 @@ fn all(variants_dir: &Path, doc: Option<&Path>) -> Result<Value> {
         "passage_inprocess_s": inp["wall_s"],
         "fmi_over_inprocess": f(&fmi["wall_s"]) / f(&inp["wall_s"]),
         "master_share": f(&fmi["master_s"]) / f(&fmi["steps_wall_s"]),
+        "master_own_share": f(&fmi["master_own_s"]) / f(&fmi["steps_wall_s"]),
         "iterations_per_step": fmi["iterations_mean"],
         "shares": {
             "track": unit_share(fmi, "track"), "bridge": unit_share(fmi, "bridge"),
             "vehicle": unit_share(fmi, "vehicle"), "wind": unit_share(fmi, "wind"),
             "acceleration": f(&fmi["acceleration_s"]) / f(&fmi["steps_wall_s"]),
             "exchange": f(&fmi["exchange_s"]) / f(&fmi["steps_wall_s"]),
+            "exchange_calls": f(&fmi["exchange_calls_s"]) / f(&fmi["steps_wall_s"]),
             "state": f(&fmi["state_s"]) / f(&fmi["steps_wall_s"]),
         },
         "passage": pass,
@@ -718,7 +731,18 @@ fn write_doc(r: &Value, doc: &Path) -> Result<()> {
         ("master (everything outside the FMUs' steps)", "master_s"),
         ("&nbsp;&nbsp;acceleration", "acceleration_s"),
         ("&nbsp;&nbsp;exchange (set/get, checks)", "exchange_s"),
-        ("&nbsp;&nbsp;state save/restore", "state_s"),
+        (
+            "&nbsp;&nbsp;&nbsp;&nbsp;of which in the FMUs' set/get calls",
+            "exchange_calls_s",
+        ),
+        (
+            "&nbsp;&nbsp;state save/restore (the FMUs' calls)",
+            "state_s",
+        ),
+        (
+            "the master's own code (outside every FMU call)",
+            "master_own_s",
+        ),
     ] {
         writeln!(
             s,

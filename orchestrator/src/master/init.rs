@@ -88,6 +88,7 @@ impl Core {
         // (largest relative block residual, largest block residual) of the best iterate.
         let mut best = (f64::INFINITY, f64::INFINITY);
         let mut best_x = x.clone();
+        let mut norms = Vec::new();
         let mut k = 0;
         loop {
             self.set_init_inputs(&x)?;
@@ -96,7 +97,7 @@ impl Core {
             }
             self.gather(&mut xt);
             rounds += 1;
-            let res = residuals_over(&pairs, &x, &xt, a, rho);
+            let res = residuals_over(&pairs, &x, &xt, a, rho, &mut norms);
             // NaN never compares smaller, so a NaN iterate is never kept.
             if res.relative < best.0 {
                 best = (res.relative, res.worst);

@@ -40,6 +40,11 @@ pub(super) struct Iterative {
     /// The length of the last accepted step (0 before the first): the linear predictor's
     /// base.
     last_h: f64,
+    /// ‖x̃‖₂ per block of `unit_blocks` at the last convergence check.
+    norms: Vec<f64>,
+    /// Per unit: the connections into it whose source steps before it in a serial sweep (so
+    /// it reads the source's fresh output).
+    fresh_in: Vec<Vec<usize>>,
 }
 
 impl Iterative {
@@ -92,7 +97,18 @@ impl Iterative {
             axt: Vec::new(),
             block_scale: vec![0.0; unit_blocks.len()],
             last_h: 0.0,
+            norms: Vec::with_capacity(unit_blocks.len()),
             unit_blocks,
+            fresh_in: units
+                .iter()
+                .map(|u| {
+                    u.in_conn
+                        .iter()
+                        .copied()
+                        .filter(|&c| pos[connections[c].from.0] < pos[connections[c].to.0])
+                        .collect()
+                })
+                .collect(),
         }
     }
 
@@ -104,13 +120,22 @@ impl Iterative {
         }
     }
 
-    fn converged(&self, it: &IterationSettings) -> (bool, f64) {
+    /// [`Iterative::update_block_scale`] from the norms of the last convergence check, when
+    /// that checked the values now accepted.
+    fn update_block_scale_from_norms(&mut self) {
+        for (s, &n) in self.block_scale.iter_mut().zip(&self.norms) {
+            *s = s.max(n);
+        }
+    }
+
+    fn converged(&mut self, it: &IterationSettings) -> (bool, f64) {
         let res = residuals_over(
             &self.unit_blocks,
             &self.x,
             &self.xt,
             it.tolerance.unwrap_or(0.0),
             it.relative_tolerance.unwrap_or(0.0),
+            &mut self.norms,
         );
         (res.ok, res.worst)
     }
@@ -118,10 +143,7 @@ impl Iterative {
     /// One parallel sweep: every unit steps from the iterate.
     fn sweep_parallel(&mut self, core: &mut Core, t: f64, h: f64) -> Result<()> {
         for u in &mut core.units {
-            for j in 0..u.in_conn.len() {
-                let c = u.in_conn[j];
-                u.set_input(j, core.cur[c], self.x[c] - core.cur[c], self.x[c], h);
-            }
+            u.set_inputs_between(&core.cur, &self.x, h);
         }
         core.advance_all(t, h)
     }
@@ -130,22 +152,15 @@ impl Iterative {
     /// this sweep takes the fresh value (and the iterate is set to it, so only the feedback
     /// connections carry a residual); the others take the iterate.
     fn sweep_serial(&mut self, core: &mut Core, t: f64, h: f64) -> Result<()> {
-        for u in &mut core.units {
-            u.stepped = false;
-        }
         for oi in 0..core.order.len() {
             let d = core.order[oi];
-            for j in 0..core.units[d].in_conn.len() {
-                let c = core.units[d].in_conn[j];
+            for &c in &self.fresh_in[d] {
                 let (s, p) = core.src[c];
-                if core.units[s].stepped {
-                    self.x[c] = core.units[s].out_val[p];
-                }
-                core.units[d].set_input(j, core.cur[c], self.x[c] - core.cur[c], self.x[c], h);
+                self.x[c] = core.units[s].out_val[p];
             }
             let u = &mut core.units[d];
+            u.set_inputs_between(&core.cur, &self.x, h);
             u.advance(t, h)?;
-            u.stepped = true;
         }
         Ok(())
     }
@@ -234,6 +249,8 @@ impl Scheme for Iterative {
         }
         let max = core.settings.iteration.max;
         let mut k = 0;
+        // Whether `norms` belong to the last sweep's x̃ (not when a unit ended the run).
+        let mut checked;
         loop {
             if k > 0 {
                 let t0 = Instant::now();
@@ -248,12 +265,14 @@ impl Scheme for Iterative {
                 self.sweep_parallel(core, t, h)?;
             }
             core.gather(&mut self.xt);
+            checked = false;
             k += 1;
             // A unit that ended the simulation cannot step again: this sweep is the last.
             if core.units.iter().any(|u| u.ended.is_some()) {
                 break;
             }
             let (ok, worst) = self.converged(&core.settings.iteration);
+            checked = true;
             if ok {
                 core.stats.unconverged_since = None;
                 break;
@@ -288,7 +307,11 @@ impl Scheme for Iterative {
         core.accel_time += t0.elapsed();
         std::mem::swap(&mut core.prev, &mut core.cur);
         core.cur.copy_from_slice(&self.xt);
-        self.update_block_scale(&core.cur);
+        if checked {
+            self.update_block_scale_from_norms();
+        } else {
+            self.update_block_scale(&core.cur);
+        }
         self.last_h = h;
         Ok(k)
     }

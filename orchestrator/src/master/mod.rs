@@ -242,13 +242,15 @@ struct BlockResiduals {
 }
 
 /// Residuals ‖x̃ − x‖₂ of blocks of connections, each with the index of the unit that receives
-/// it (for the report), against the limit a + ρ‖x̃‖₂ per block.
+/// it (for the report), against the limit a + ρ‖x̃‖₂ per block; ‖x̃‖₂ of each block is left in
+/// `norms` (its length set to the blocks').
 fn residuals_over(
     blocks: &[(usize, Vec<usize>)],
     x: &[f64],
     xt: &[f64],
     a: f64,
     rho: f64,
+    norms: &mut Vec<f64>,
 ) -> BlockResiduals {
     let mut res = BlockResiduals {
         ok: true,
@@ -256,13 +258,10 @@ fn residuals_over(
         at: None,
         relative: 0.0,
     };
+    norms.clear();
     for (unit, b) in blocks {
-        let r = b
-            .iter()
-            .map(|&c| (xt[c] - x[c]).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        let xn = b.iter().map(|&c| xt[c].powi(2)).sum::<f64>().sqrt();
+        let (r, xn) = block_norms(b, x, xt);
+        norms.push(xn);
         // NaN must count as not converged.
         if r > res.worst || r.is_nan() {
             res.worst = r;
@@ -277,6 +276,20 @@ fn residuals_over(
         }
     }
     res
+}
+
+/// ‖x̃ − x‖₂ and ‖x̃‖₂ over the connections `b`: both sums in one pass, two independent
+/// chains of additions (each in the order of `b`, so the same bits as two passes) where one pass
+/// per sum waited on each addition in turn.
+#[inline]
+fn block_norms(b: &[usize], x: &[f64], xt: &[f64]) -> (f64, f64) {
+    let (mut r, mut n) = (-0.0, -0.0);
+    for &c in b {
+        let (v, d) = (xt[c], xt[c] - x[c]);
+        r += d * d;
+        n += v * v;
+    }
+    (r.sqrt(), n.sqrt())
 }
 
 /// The co-simulation master.
@@ -605,6 +618,7 @@ impl Master {
         s.timing = Timing {
             acceleration: c.accel_time.as_secs_f64(),
             exchange: c.units.iter().map(|u| u.exchange_time.as_secs_f64()).sum(),
+            exchange_calls: c.units.iter().map(|u| u.call_time.as_secs_f64()).sum(),
             state: c.state_time.as_secs_f64(),
         };
         s.units = c

@@ -52,6 +52,9 @@ pub struct Timing {
     pub acceleration: f64,
     /// Setting inputs and their derivatives, reading outputs and their finiteness check.
     pub exchange: f64,
+    /// The part of `exchange` inside the units' own set and get calls (for an FMU, the time
+    /// in its `fmi2Set*`, `fmi2SetRealInputDerivatives` and `fmi2Get*`).
+    pub exchange_calls: f64,
     /// Saving and restoring unit states (iterative scheme).
     pub state: f64,
 }
