@@ -172,6 +172,12 @@ pub struct IqnIls {
     /// Work space of the factorisation (kept between calls to save the allocations).
     coef: Vec<f64>,
     acc: Vec<f64>,
+    pivot: Vec<f64>,
+    gcol: Vec<f64>,
+    /// Serial number of the next column.
+    next_id: u64,
+    /// The filtered factorisation of the last call, while no column has been added since.
+    factor: Option<Factor>,
 }
 
 #[derive(Debug, Clone)]
@@ -179,6 +185,23 @@ struct Column {
     v: Vec<f64>,
     w: Vec<f64>,
     window: u64,
+    /// Serial number: the columns held have consecutive ones, oldest first.
+    id: u64,
+}
+
+/// The columns the filter kept, in the order of the factorisation (newest first), and column a
+/// of R for each. The factorisation of a list of candidates begins with that of every prefix of
+/// it (a candidate's coefficients and its filter decision depend on the newer kept ones only),
+/// so when the oldest columns are dropped and none is added, which happens between the last
+/// iteration of a window and the first of the next, the factorisation is this one without the
+/// dropped columns: the same numbers, bit for bit, without the O(m³) work.
+#[derive(Debug, Clone)]
+struct Factor {
+    ids: Vec<u64>,
+    rt: Vec<Vec<f64>>,
+    /// The settings it was computed with.
+    filter: f64,
+    max_columns: usize,
 }
 
 impl IqnIls {
@@ -198,12 +221,124 @@ impl IqnIls {
             r: Vec::new(),
             coef: Vec::new(),
             acc: Vec::new(),
+            pivot: Vec::new(),
+            gcol: Vec::new(),
+            next_id: 0,
+            factor: None,
         }
     }
 
     /// Secant columns held (current and reused windows).
     pub fn columns(&self) -> usize {
         self.cols.len()
+    }
+
+    /// The Cholesky factor of the Gram matrix of the candidates `order` with the QR2 filter:
+    /// the kept columns (indices into `cols`) and column a of R for each.
+    fn factorise(&mut self, order: &[usize]) -> (Vec<usize>, Vec<Vec<f64>>) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX.
+            return unsafe { self.factorise_avx(order) };
+        }
+        self.factorise_any(order)
+    }
+
+    /// [`IqnIls::factorise`] in AVX lanes: the same operations in the same order (no fused
+    /// multiply–add), so the same bits, four sums at a time instead of two.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn factorise_avx(&mut self, order: &[usize]) -> (Vec<usize>, Vec<Vec<f64>>) {
+        self.factorise_any(order)
+    }
+
+    #[inline(always)]
+    fn factorise_any(&mut self, order: &[usize]) -> (Vec<usize>, Vec<Vec<f64>>) {
+        let gram = &self.gram;
+        let g = |i: usize, j: usize| {
+            if j <= i { gram[i][j] } else { gram[j][i] }
+        };
+        // Cholesky of the Gram matrix in that order with QR2 filtering: rt[a] is column a of R
+        // (coefficients on the kept columns before it, then its diagonal). Right-looking: once
+        // a column is kept, its coefficient in every later candidate is computed at once, so
+        // the sums of different candidates (independent, each in the order of the kept
+        // columns, as a left-looking factorisation forms them) run side by side instead of one
+        // chain of additions after another; so do the sums of squares of each candidate's
+        // coefficients, `pivot`, the part of its squared norm in the kept columns.
+        // `coef[a·m + u]`: candidate u's coefficient on kept column a.
+        let mut kept: Vec<usize> = Vec::new();
+        let mut rt: Vec<Vec<f64>> = Vec::new();
+        let mc = order.len();
+        let (coef, acc, pivot, gcol) = (
+            &mut self.coef,
+            &mut self.acc,
+            &mut self.pivot,
+            &mut self.gcol,
+        );
+        coef.clear();
+        coef.resize(mc * mc, 0.0);
+        acc.clear();
+        acc.resize(mc, 0.0);
+        pivot.clear();
+        pivot.resize(mc, -0.0);
+        gcol.clear();
+        gcol.resize(mc, 0.0);
+        for t in 0..mc {
+            let i = order[t];
+            let norm2 = g(i, i);
+            if norm2.is_nan() || norm2 <= 0.0 {
+                continue;
+            }
+            let nk = kept.len();
+            let d = norm2 - pivot[t];
+            if d.is_nan() || d < self.filter * self.filter * norm2 {
+                continue;
+            }
+            let diag = d.sqrt();
+            // Σ_l R[l][nk]·c_u[l] for every later candidate u, summed over l in order from
+            // −0.0 as `Iterator::sum` does, then its coefficient on the new kept column.
+            let acc = &mut acc[t + 1..];
+            acc.fill(-0.0);
+            for l in 0..nk {
+                let r = coef[l * mc + t];
+                let row = &coef[l * mc + t + 1..(l + 1) * mc];
+                for (a, &c) in acc.iter_mut().zip(row) {
+                    *a += r * c;
+                }
+            }
+            let gcol = &mut gcol[t + 1..];
+            for (gv, &u) in gcol.iter_mut().zip(&order[t + 1..]) {
+                *gv = g(u, i);
+            }
+            let out = &mut coef[nk * mc + t + 1..(nk + 1) * mc];
+            for ((o, &sum), &gv) in out.iter_mut().zip(acc.iter()).zip(gcol.iter()) {
+                *o = (gv - sum) / diag;
+            }
+            for (p, &c) in pivot[t + 1..].iter_mut().zip(out.iter()) {
+                *p += c * c;
+            }
+            let mut col: Vec<f64> = (0..nk).map(|a| coef[a * mc + t]).collect();
+            col.push(diag);
+            rt.push(col);
+            kept.push(i);
+        }
+        (kept, rt)
+    }
+
+    /// The factorisation `f` of an earlier call with the columns dropped since (the oldest, at
+    /// its end) and those older than the oldest candidate, `oldest` (an index into `cols`),
+    /// left out: what [`IqnIls::factorise`] would compute, as [`Factor`] explains.
+    fn reduced(&self, mut f: Factor, oldest: Option<usize>) -> (Vec<usize>, Vec<Vec<f64>>) {
+        let Some(first) = self.cols.first().map(|c| c.id) else {
+            return (Vec::new(), Vec::new());
+        };
+        let lowest = oldest.map_or(u64::MAX, |i| self.cols[i].id);
+        while f.ids.last().is_some_and(|&id| id < lowest.max(first)) {
+            f.ids.pop();
+            f.rt.pop();
+        }
+        let kept = f.ids.iter().map(|&id| (id - first) as usize).collect();
+        (kept, f.rt)
     }
 
     /// Drops every column of windows before `first` (they are the oldest, at the front).
@@ -230,6 +365,7 @@ impl Acceleration for IqnIls {
         if self.cols.first().is_some_and(|c| c.v.len() != n) {
             self.cols.clear();
             self.gram.clear();
+            self.factor = None;
         }
         if k > 0 && self.last_r.len() == n {
             let v: Vec<f64> = self
@@ -246,7 +382,10 @@ impl Acceleration for IqnIls {
                 v,
                 w,
                 window: self.window,
+                id: self.next_id,
             });
+            self.next_id += 1;
+            self.factor = None;
         }
         self.last_r.clear();
         self.last_r.extend_from_slice(&self.r);
@@ -255,59 +394,20 @@ impl Acceleration for IqnIls {
         // Newest columns first, so the filter drops old information before new.
         let m = self.cols.len();
         let order: Vec<usize> = (0..m).rev().take(self.max_columns).collect();
-        let g = |i: usize, j: usize| {
-            if j <= i {
-                self.gram[i][j]
-            } else {
-                self.gram[j][i]
+        let (kept, rt) = match self.factor.take() {
+            Some(f) if f.filter == self.filter && f.max_columns == self.max_columns => {
+                self.reduced(f, order.last().copied())
             }
+            _ => self.factorise(&order),
         };
-        // Cholesky of the Gram matrix in that order with QR2 filtering: rt[a] is column a of R
-        // (coefficients on the kept columns before it, then its diagonal). Right-looking: once
-        // a column is kept, its coefficient in every later candidate is computed at once, so
-        // the sums of different candidates (independent, each in the order of the kept
-        // columns, as a left-looking factorisation forms them) run side by side instead of one
-        // chain of additions after another. `coef[a·m + u]`: candidate u's coefficient on kept
-        // column a.
-        let mut kept: Vec<usize> = Vec::new();
-        let mut rt: Vec<Vec<f64>> = Vec::new();
-        let mc = order.len();
-        self.coef.clear();
-        self.coef.resize(mc * mc, 0.0);
-        self.acc.clear();
-        self.acc.resize(mc, 0.0);
-        for t in 0..mc {
-            let i = order[t];
-            let norm2 = g(i, i);
-            if norm2.is_nan() || norm2 <= 0.0 {
-                continue;
-            }
-            let nk = kept.len();
-            let col: Vec<f64> = (0..nk).map(|a| self.coef[a * mc + t]).collect();
-            let d = norm2 - col.iter().map(|c| c * c).sum::<f64>();
-            if d.is_nan() || d < self.filter * self.filter * norm2 {
-                continue;
-            }
-            let diag = d.sqrt();
-            // Σ_l R[l][nk]·c_u[l] for every later candidate u, summed over l in order from
-            // −0.0 as `Iterator::sum` does, then its coefficient on the new kept column.
-            let acc = &mut self.acc[t + 1..];
-            acc.fill(-0.0);
-            for (l, &r) in col.iter().enumerate() {
-                let row = &self.coef[l * mc + t + 1..(l + 1) * mc];
-                for (a, &c) in acc.iter_mut().zip(row) {
-                    *a += r * c;
-                }
-            }
-            let out = &mut self.coef[nk * mc + t + 1..(nk + 1) * mc];
-            for ((o, &sum), &u) in out.iter_mut().zip(acc.iter()).zip(&order[t + 1..]) {
-                *o = (g(u, i) - sum) / diag;
-            }
-            let mut col = col;
-            col.push(diag);
-            rt.push(col);
-            kept.push(i);
-        }
+        let ids = kept.iter().map(|&i| self.cols[i].id).collect();
+        self.factor = Some(Factor {
+            ids,
+            rt,
+            filter: self.filter,
+            max_columns: self.max_columns,
+        });
+        let rt = &self.factor.as_ref().expect("just set").rt;
         if kept.is_empty() {
             for (xi, ri) in x.iter_mut().zip(&self.r) {
                 *xi += self.initial * ri;
@@ -699,6 +799,62 @@ mod tests {
             past: vec![],
             current: vec![],
             last: None,
+        }
+    }
+
+    #[test]
+    fn a_reused_factorisation_gives_the_bits_of_a_new_one() {
+        // The same drifting map through two IqnIls in lockstep, one made to factorise at every
+        // call: every iterate must be equal bit for bit, with windows dropped (reuse 2 or 3),
+        // kept columns among the dropped ones, and the column limit cutting (6 of up to 12).
+        let n = 8;
+        let h = |x: &[f64], t: f64| -> Vec<f64> {
+            (0..n)
+                .map(|i| {
+                    let s = x[(i + 1) % n] + 0.5 * x[(i + 3) % n] - 0.3 * x[i];
+                    0.4 * s.sin() + 0.3 * (t * (i as f64 + 1.0)).cos()
+                })
+                .collect()
+        };
+        for (reuse, max_columns) in [(3, 6), (2, 100)] {
+            let mut a = IqnIls::new(0.5, reuse);
+            a.max_columns = max_columns;
+            let mut b = a.clone();
+            let (mut xa, mut xb) = (vec![0.0; n], vec![0.0; n]);
+            let (mut reused, mut kept_dropped, mut calls) = (0, 0, 0);
+            for win in 0..60 {
+                let t = 0.05 * win as f64;
+                for k in 0..12 {
+                    let xt = h(&xa, t);
+                    let res: f64 = xt.iter().zip(&xa).map(|(p, q)| (p - q).powi(2)).sum();
+                    if res.sqrt() < 1e-10 {
+                        break;
+                    }
+                    if k == 0
+                        && let Some(f) = &a.factor
+                    {
+                        reused += 1;
+                        let first = a.cols.first().map_or(u64::MAX, |c| c.id);
+                        kept_dropped += usize::from(f.ids.iter().any(|&id| id < first));
+                    }
+                    b.factor = None;
+                    a.next(k, &mut xa, &xt);
+                    b.next(k, &mut xb, &xt);
+                    calls += 1;
+                    let same = xa.iter().zip(&xb).all(|(p, q)| p.to_bits() == q.to_bits());
+                    assert!(same, "window {win}, iteration {k}: {xa:?} vs {xb:?}");
+                    let ids = |f: &IqnIls| f.factor.as_ref().map(|f| f.ids.clone());
+                    assert_eq!(ids(&a), ids(&b));
+                }
+                a.end_window();
+                b.end_window();
+            }
+            eprintln!(
+                "reuse {reuse}, columns {max_columns}: {reused} of {calls} updates reused the \
+                 factorisation, {kept_dropped} after dropping kept columns"
+            );
+            assert!(reused > 40, "{reused}");
+            assert!(max_columns < 100 || kept_dropped > 10, "{kept_dropped}");
         }
     }
 
