@@ -11,8 +11,8 @@ use anyhow::{Result, bail};
 use super::scheme::Scheme;
 use super::unit::Unit;
 use super::{
-    AccelerationKind, Connection, Core, DIVERGENCE_FACTOR, IterationSettings, Predictor,
-    residuals_over,
+    AccelerationKind, Connection, Core, DIVERGENCE_FACTOR, IterationSettings, Predictor, Run,
+    residuals_over, runs,
 };
 use crate::accel::{Acceleration, Aitken, Constant, IqnIls, NoAcceleration};
 
@@ -43,8 +43,9 @@ pub(super) struct Iterative {
     /// ‖x̃‖₂ per block of `unit_blocks` at the last convergence check.
     norms: Vec<f64>,
     /// Per unit: the connections into it whose source steps before it in a serial sweep (so
-    /// it reads the source's fresh output).
-    fresh_in: Vec<Vec<usize>>,
+    /// it reads the source's fresh output), as runs of (source unit, connection, position in
+    /// the source's outputs).
+    fresh_in: Vec<Vec<Run>>,
 }
 
 impl Iterative {
@@ -52,6 +53,7 @@ impl Iterative {
         it: &IterationSettings,
         units: &[Unit],
         connections: &[Connection],
+        src: &[(usize, usize)],
         order: &[usize],
     ) -> Iterative {
         let accel = acceleration(
@@ -102,11 +104,12 @@ impl Iterative {
             fresh_in: units
                 .iter()
                 .map(|u| {
-                    u.in_conn
-                        .iter()
-                        .copied()
-                        .filter(|&c| pos[connections[c].from.0] < pos[connections[c].to.0])
-                        .collect()
+                    runs(
+                        u.in_conn
+                            .iter()
+                            .filter(|&&c| pos[connections[c].from.0] < pos[connections[c].to.0])
+                            .map(|&c| (src[c].0, c, src[c].1)),
+                    )
                 })
                 .collect(),
         }
@@ -154,9 +157,9 @@ impl Iterative {
     fn sweep_serial(&mut self, core: &mut Core, t: f64, h: f64) -> Result<()> {
         for oi in 0..core.order.len() {
             let d = core.order[oi];
-            for &c in &self.fresh_in[d] {
-                let (s, p) = core.src[c];
-                self.x[c] = core.units[s].out_val[p];
+            for r in &self.fresh_in[d] {
+                self.x[r.a..r.a + r.len]
+                    .copy_from_slice(&core.units[r.key].out_val[r.b..r.b + r.len]);
             }
             let u = &mut core.units[d];
             u.set_inputs_between(&core.cur, &self.x, h);

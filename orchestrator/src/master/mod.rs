@@ -142,6 +142,8 @@ struct Core {
     discrete: Vec<usize>,
     /// (unit, position in out_val) of each connection's source.
     src: Vec<(usize, usize)>,
+    /// `src` as runs: connections `a..a+len` read positions `b..b+len` of unit `key`.
+    src_runs: Vec<Run>,
     /// The coupling inputs set last in initialization mode, one per connection.
     init_inputs: Vec<f64>,
     settings: Settings,
@@ -165,8 +167,8 @@ struct Core {
 impl Core {
     /// The connected outputs as read last, one per connection.
     fn gather(&self, out: &mut [f64]) {
-        for (c, &(u, p)) in self.src.iter().enumerate() {
-            out[c] = self.units[u].out_val[p];
+        for r in &self.src_runs {
+            out[r.a..r.a + r.len].copy_from_slice(&self.units[r.key].out_val[r.b..r.b + r.len]);
         }
     }
 
@@ -226,6 +228,28 @@ impl Core {
             x[c] = xt[c];
         }
     }
+}
+
+/// A run of index pairs (a + i, b + i), i < len, with one `key` (a unit): wildcard connections
+/// give long runs, and a run is copied as a slice, not element by element through an index.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Run {
+    pub(super) key: usize,
+    pub(super) a: usize,
+    pub(super) b: usize,
+    pub(super) len: usize,
+}
+
+/// The maximal runs of consecutive (key, a, b) triples, in their order.
+pub(super) fn runs(items: impl IntoIterator<Item = (usize, usize, usize)>) -> Vec<Run> {
+    let mut out: Vec<Run> = Vec::new();
+    for (key, a, b) in items {
+        match out.last_mut() {
+            Some(r) if r.key == key && r.a + r.len == a && r.b + r.len == b => r.len += 1,
+            _ => out.push(Run { key, a, b, len: 1 }),
+        }
+    }
+    out
 }
 
 /// Residuals of the units' input blocks.
@@ -427,7 +451,7 @@ impl Master {
                 o
             }
         };
-        let scheme = scheme::for_settings(&settings, &units, &connections, &order);
+        let scheme = scheme::for_settings(&settings, &units, &connections, &src, &order);
         let nc = connections.len();
         let stats = Statistics {
             order: order
@@ -446,6 +470,7 @@ impl Master {
             units,
             discrete,
             conns: connections,
+            src_runs: runs(src.iter().enumerate().map(|(c, &(u, p))| (u, c, p))),
             src,
             init_inputs: Vec::new(),
             order,
@@ -632,5 +657,46 @@ impl Master {
             })
             .collect();
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Run, runs};
+    use proptest::prelude::*;
+
+    #[test]
+    fn runs_join_consecutive_pairs_of_one_key_only() {
+        let r = runs([
+            (0, 0, 5),
+            (0, 1, 6),
+            (0, 2, 8),
+            (1, 3, 9),
+            (1, 4, 10),
+            (0, 6, 11),
+        ]);
+        let run = |key, a, b, len| Run { key, a, b, len };
+        assert_eq!(
+            r,
+            [
+                run(0, 0, 5, 2),
+                run(0, 2, 8, 1),
+                run(1, 3, 9, 2),
+                run(0, 6, 11, 1)
+            ]
+        );
+        assert!(runs([]).is_empty());
+    }
+
+    proptest! {
+        // Whatever the wiring, the runs cover every triple once, in order.
+        #[test]
+        fn runs_expand_to_their_triples(items in prop::collection::vec((0..3usize, 0..6usize, 0..6usize), 0..40)) {
+            let back: Vec<_> = runs(items.iter().copied())
+                .iter()
+                .flat_map(|r| (0..r.len).map(move |i| (r.key, r.a + i, r.b + i)))
+                .collect();
+            prop_assert_eq!(back, items);
+        }
     }
 }

@@ -27,11 +27,13 @@ pub(super) trait Scheme: Send {
     }
 }
 
-/// The scheme of `settings` over `units` (wired to `connections`) stepping in `order`.
+/// The scheme of `settings` over `units` (wired to `connections`, whose sources are the
+/// (unit, output position) pairs `src`) stepping in `order`.
 pub(super) fn for_settings(
     settings: &Settings,
     units: &[Unit],
     connections: &[Connection],
+    src: &[(usize, usize)],
     order: &[usize],
 ) -> Box<dyn Scheme> {
     match settings.algorithm {
@@ -41,6 +43,7 @@ pub(super) fn for_settings(
             &settings.iteration,
             units,
             connections,
+            src,
             order,
         )),
     }

@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Result, bail};
 
-use super::{Kind, Slave, Terminated};
+use super::{Kind, Run, Slave, Terminated};
 
 /// Positions of the non-Real entries of a unit's inputs or outputs, by type, with their value
 /// references (`None` in [`Unit`] when all are Real: the common case takes one call).
@@ -47,6 +47,8 @@ pub(super) struct Unit {
     /// Per input: interpolated (Real input of a unit with linear inputs).
     pub(super) interp: Vec<bool>,
     pub(super) in_conn: Vec<usize>,
+    /// `in_conn` as runs: inputs `a..a+len` are connections `b..b+len`.
+    pub(super) in_runs: Vec<Run>,
     pub(super) in_val: Vec<f64>,
     pub(super) in_der: Vec<f64>,
     pub(super) out_vr: Vec<u32>,
@@ -101,6 +103,7 @@ impl Unit {
             in_split: None,
             interp: vec![],
             in_conn: vec![],
+            in_runs: vec![],
             in_val: vec![],
             in_der: vec![],
             out_vr: vec![],
@@ -144,6 +147,7 @@ impl Unit {
             .iter()
             .map(|&k| self.linear && k == Kind::Real)
             .collect();
+        self.in_runs = super::runs(self.in_conn.iter().enumerate().map(|(j, &c)| (0, j, c)));
     }
 
     /// Reads the outputs and checks that they are finite.
@@ -270,14 +274,17 @@ impl Unit {
         // The changes first and then their divisions by h, over contiguous values, where they
         // vectorize (4 lanes with AVX): the same numbers as `input_rule` (a held input's 0/h is
         // 0), in 0.6 of the time of one loop dividing element by element.
-        for (((&c, &interp), val), der) in self
-            .in_conn
-            .iter()
-            .zip(&self.interp)
-            .zip(&mut self.in_val)
-            .zip(&mut self.in_der)
-        {
-            (*val, *der) = input_rule(interp, cur[c], x[c] - cur[c], x[c], 1.0);
+        for r in &self.in_runs {
+            let (j, c) = (r.a..r.a + r.len, r.b..r.b + r.len);
+            for ((((val, der), &interp), &xc), &cc) in self.in_val[j.clone()]
+                .iter_mut()
+                .zip(&mut self.in_der[j.clone()])
+                .zip(&self.interp[j])
+                .zip(&x[c.clone()])
+                .zip(&cur[c])
+            {
+                (*val, *der) = input_rule(interp, cc, xc - cc, xc, 1.0);
+            }
         }
         divide_all(&mut self.in_der, h);
     }
