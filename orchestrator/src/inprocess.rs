@@ -230,9 +230,13 @@ impl<M: Model> InProcess<M> {
 
     /// `fmi2SetReal`.
     pub fn set_real(&mut self, vr: &[Vr], values: &[f64]) -> Result<()> {
-        self.set_any("fmi2SetReal", vr, VarType::Real, values, |x| {
-            Value::Real(*x)
-        })
+        const F: &str = "fmi2SetReal";
+        if vr.len() != values.len() {
+            self.calls += 1;
+            return Err(self.fail(F, "vr and value arrays differ in length"));
+        }
+        // The path fmi2SetReal takes (fmi2::abi::set_real).
+        self.call(F, |m| m.set_real(vr, values))
     }
 
     /// `fmi2SetInteger`.
