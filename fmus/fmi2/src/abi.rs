@@ -457,16 +457,8 @@ pub unsafe fn set<M: Model, T: Copy>(
     convert: impl Fn(T) -> Option<Value>,
 ) -> Fmi2Status {
     unsafe {
-        guard::<M>(c, func, |inst| {
-            if let Err(r) = inst.machine.allowed(SETTABLE) {
-                return inst.refused(func, r);
-            }
-            let list = match refs(inst, func, vr, n, input.is_null()) {
-                Ok(l) => l,
-                Err(s) => return s,
-            };
-            let r = inst.machine.set(list, ty, |i| convert(*input.add(i)));
-            inst.status(func, r)
+        set_with::<M, T>(c, func, vr, n, input, |m, list| {
+            m.set(list, ty, |i| convert(*input.add(i)))
         })
     }
 }
@@ -478,23 +470,38 @@ pub unsafe fn set_real<M: Model>(
     n: usize,
     input: *const Fmi2Real,
 ) -> Fmi2Status {
-    const F: &str = "fmi2SetReal";
     unsafe {
-        guard::<M>(c, F, |inst| {
-            if let Err(r) = inst.machine.allowed(SETTABLE) {
-                return inst.refused(F, r);
-            }
-            let list = match refs(inst, F, vr, n, input.is_null()) {
-                Ok(l) => l,
-                Err(s) => return s,
-            };
+        set_with::<M, f64>(c, "fmi2SetReal", vr, n, input, |m, list| {
             let x: &[f64] = if list.is_empty() {
                 &[]
             } else {
-                std::slice::from_raw_parts(input, n)
+                std::slice::from_raw_parts(input, list.len())
             };
-            let r = inst.machine.set_real(list, x);
-            inst.status(F, r)
+            m.set_real(list, x)
+        })
+    }
+}
+
+/// The state check and the references of a setter, then `write` with the machine and them.
+unsafe fn set_with<M: Model, T>(
+    c: Fmi2Component,
+    func: &str,
+    vr: *const Fmi2ValueReference,
+    n: usize,
+    input: *const T,
+    write: impl FnOnce(&mut Machine<M>, &[Vr]) -> Outcome,
+) -> Fmi2Status {
+    unsafe {
+        guard::<M>(c, func, |inst| {
+            if let Err(r) = inst.machine.allowed(SETTABLE) {
+                return inst.refused(func, r);
+            }
+            let list = match refs(inst, func, vr, n, input.is_null()) {
+                Ok(l) => l,
+                Err(s) => return s,
+            };
+            let r = write(&mut inst.machine, list);
+            inst.status(func, r)
         })
     }
 }
