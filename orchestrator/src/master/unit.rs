@@ -268,7 +268,7 @@ impl Unit {
 
     /// Every input for the coming step from the exchange at its start, `cur`, and the iterate
     /// at its end, `x` (indexed by connection): [`Unit::set_input`] with at_start = cur,
-    /// change = x − cur, held = x, in one pass.
+    /// change = x − cur, held = x, for every input.
     #[inline]
     pub(super) fn set_inputs_between(&mut self, cur: &[f64], x: &[f64], h: f64) {
         // The changes first and then their divisions by h, over contiguous values, where they
