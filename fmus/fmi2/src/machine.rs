@@ -612,7 +612,13 @@ impl<M: Model> Machine<M> {
     /// straight from the host's array: an iterating master sets thousands of inputs per
     /// iteration. Anything else takes [`Machine::set`], for the same result and message.
     pub fn set_real(&mut self, vr: &[Vr], x: &[f64]) -> Outcome {
-        debug_assert_eq!(vr.len(), x.len());
+        if vr.len() != x.len() {
+            return Err(Refusal::new(format!(
+                "{} value references but {} values",
+                vr.len(),
+                x.len()
+            )));
+        }
         if let Some(phase) = self.phase() {
             let pi = phase_index(phase);
             let stepping = phase == Phase::Stepping;

@@ -36,6 +36,11 @@ fn refusals_keep_the_state_and_sets_are_all_or_nothing() {
         Some(Value::Real([5.0, 1.0][i]))
     });
     assert!(r.unwrap_err().message.contains("cannot be set"));
+    // The same through the Real setter fmi2SetReal uses, and arrays of different lengths.
+    let r = m.set_real(&[GAIN, X], &[5.0, 1.0]);
+    assert!(r.unwrap_err().message.contains("cannot be set"));
+    let r = m.set_real(&[GAIN], &[5.0, 1.0]);
+    assert_eq!(r.unwrap_err().message, "1 value references but 2 values");
     m.prepare_get(&[GAIN], VarType::Real, &mut sink).unwrap();
     assert_eq!(m.values().real(GAIN), 2.0);
     // A wrong type and an unknown reference are refused.
