@@ -531,6 +531,26 @@ impl<M: Model> Machine<M> {
         Ok(())
     }
 
+    /// The common case of a set, one test per reference: `r` is a variable of type `ty`
+    /// settable in phase `pi` ([`phase_index`]), and while `stepping` its value (as a number,
+    /// `number`; None for a Boolean or String) is in its range where that is checked then (a
+    /// tunable parameter). The phase comes in decoded: this runs once per value set.
+    #[inline]
+    fn settable_now(
+        &self,
+        r: Vr,
+        ty: VarType,
+        (pi, stepping): (usize, bool),
+        number: Option<f64>,
+    ) -> bool {
+        matches!(self.access.get(r as usize), Some(Some(a))
+            if a.ty == ty
+                && a.settable[pi]
+                && (!stepping
+                    || !a.ranged
+                    || number.is_none_or(|x| self.table.get(r).is_some_and(|v| v.range.contains(x)))))
+    }
+
     /// `fmi2Set*`: the value of element i is `value(i)` (`None`: not a valid value, e.g. a
     /// NULL string). All values are written or none, and the outputs are marked stale.
     pub fn set(
@@ -545,28 +565,14 @@ impl<M: Model> Machine<M> {
                 self.core.state
             )));
         };
-        let pi = phase_index(phase);
         // The common case in one pass (a master sets thousands of inputs per step): every
         // reference a settable variable of this type whose value is valid and, while stepping,
         // in its range. Anything else takes the checks below, one by one, for the message.
-        let stepping = phase == Phase::Stepping;
-        let fine = vr.iter().enumerate().all(|(i, &r)| {
-            self.access
-                .get(r as usize)
-                .copied()
-                .flatten()
-                .is_some_and(|a| a.ty == ty && a.settable[pi])
-                && match value(i) {
-                    None => false,
-                    Some(v) => {
-                        !stepping
-                            || !self.access[r as usize].is_some_and(|a| a.ranged)
-                            || as_number(&v).is_none_or(|x| {
-                                self.table.get(r).is_some_and(|v| v.range.contains(x))
-                            })
-                    }
-                }
-        });
+        let now = (phase_index(phase), phase == Phase::Stepping);
+        let fine = vr
+            .iter()
+            .enumerate()
+            .all(|(i, &r)| value(i).is_some_and(|v| self.settable_now(r, ty, now, as_number(&v))));
         if fine {
             for (i, &r) in vr.iter().enumerate() {
                 if let Some(v) = value(i) {
@@ -620,16 +626,11 @@ impl<M: Model> Machine<M> {
             )));
         }
         if let Some(phase) = self.phase() {
-            let pi = phase_index(phase);
-            let stepping = phase == Phase::Stepping;
-            let fine = vr.iter().zip(x).all(|(&r, &v)| {
-                matches!(self.access.get(r as usize), Some(Some(a))
-                    if a.ty == VarType::Real
-                        && a.settable[pi]
-                        && (!stepping
-                            || !a.ranged
-                            || self.table.get(r).is_some_and(|var| var.range.contains(v))))
-            });
+            let now = (phase_index(phase), phase == Phase::Stepping);
+            let fine = vr
+                .iter()
+                .zip(x)
+                .all(|(&r, &v)| self.settable_now(r, VarType::Real, now, Some(v)));
             if fine {
                 self.core.values.set_reals(vr, x);
                 self.core.dirty = true;
