@@ -325,19 +325,19 @@ impl IqnIls {
         (kept, rt)
     }
 
-    /// The factorisation `f` of an earlier call with the columns dropped since (the oldest, at
-    /// its end) and those older than the oldest candidate, `oldest` (an index into `cols`),
-    /// left out: what [`IqnIls::factorise`] would compute, as [`Factor`] explains.
+    /// The factorisation `f` of an earlier call without the columns older than the oldest
+    /// candidate now, `oldest` (an index into `cols`; the dropped columns are among them, at
+    /// the end of `f`): what [`IqnIls::factorise`] would compute, as [`Factor`] explains.
     fn reduced(&self, mut f: Factor, oldest: Option<usize>) -> (Vec<usize>, Vec<Vec<f64>>) {
-        let Some(first) = self.cols.first().map(|c| c.id) else {
+        let (Some(first), Some(oldest)) = (self.cols.first(), oldest.map(|i| self.cols[i].id))
+        else {
             return (Vec::new(), Vec::new());
         };
-        let lowest = oldest.map_or(u64::MAX, |i| self.cols[i].id);
-        while f.ids.last().is_some_and(|&id| id < lowest.max(first)) {
+        while f.ids.last().is_some_and(|&id| id < oldest) {
             f.ids.pop();
             f.rt.pop();
         }
-        let kept = f.ids.iter().map(|&id| (id - first) as usize).collect();
+        let kept = f.ids.iter().map(|&id| (id - first.id) as usize).collect();
         (kept, f.rt)
     }
 
