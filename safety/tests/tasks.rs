@@ -312,6 +312,41 @@ fn assert_nothing_temporary(out: &Path, tmp: &Path) {
     assert!(left.is_empty(), "TMPDIR still holds {left:?}");
 }
 
+/// `spec` with its runs made slow enough to interrupt (0.5 s each, one at a time) after `edit`.
+fn interruptible_spec(
+    dir: &Path,
+    name: &str,
+    tolerance: f64,
+    edit: impl Fn(&mut serde_json::Value),
+) -> PathBuf {
+    let file = spec(dir, name, tolerance);
+    let mut s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    edit(&mut s);
+    s["stop"] = serde_json::json!(0.5);
+    s["jobs"] = serde_json::json!(1);
+    std::fs::write(&file, s.to_string()).unwrap();
+    file
+}
+
+/// Waits for a `crosswind` process and asserts that it succeeded.
+fn runs_to_the_end(child: std::process::Child) {
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// Waits until `out` holds `n` case records (at most 300 s).
+fn wait_for_records(out: &Path, n: usize) {
+    let t = std::time::Instant::now();
+    while case_records(out).len() < n {
+        assert!(
+            t.elapsed().as_secs() < 300,
+            "no {n} cases finished in 300 s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
 /// A `crosswind sweep` killed with SIGKILL mid-run and started again reuses the finished
 /// cases, runs the rest, and ends with the tables and plots of an uninterrupted sweep byte for
 /// byte; every file left by the killed one is whole (case records, CSVs and sidecars), and
@@ -320,39 +355,25 @@ fn assert_nothing_temporary(out: &Path, tmp: &Path) {
 fn a_sweep_killed_and_restarted_ends_as_an_uninterrupted_one() {
     let dir = tempfile::tempdir().unwrap();
     let make = |name: &str| {
-        let file = spec(dir.path(), name, 10.0);
-        let mut s: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
-        s.as_object_mut().unwrap().remove("critical");
-        s.as_object_mut().unwrap().remove("seeds");
-        s["grid"][1]["values"] = serde_json::json!([0.0, 10.0, 20.0, 30.0]);
-        s["stop"] = serde_json::json!(0.5);
-        s["jobs"] = serde_json::json!(1);
-        std::fs::write(&file, s.to_string()).unwrap();
-        file
+        interruptible_spec(dir.path(), name, 10.0, |s| {
+            s.as_object_mut().unwrap().remove("critical");
+            s.as_object_mut().unwrap().remove("seeds");
+            s["grid"][1]["values"] = serde_json::json!([0.0, 10.0, 20.0, 30.0]);
+        })
     };
     let tmp = dir.path().join("tmp");
     std::fs::create_dir(&tmp).unwrap();
     let crosswind = crosswind_in(&tmp);
     let reference = make("reference");
-    let o = crosswind(&reference).wait_with_output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    runs_to_the_end(crosswind(&reference));
 
     let killed = make("killed");
     let out = dir.path().join("killed");
-    let records = || case_records(&out);
     let mut child = crosswind(&killed);
-    let t = std::time::Instant::now();
-    while records().len() < 2 {
-        assert!(
-            t.elapsed().as_secs() < 300,
-            "no two cases finished in 300 s"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    wait_for_records(&out, 2);
     child.kill().unwrap();
     child.wait().unwrap();
-    let finished = records();
+    let finished = case_records(&out);
     assert!(
         finished.len() < 4,
         "all cases finished before the kill: make them slower"
@@ -369,9 +390,7 @@ fn a_sweep_killed_and_restarted_ends_as_an_uninterrupted_one() {
     }
     assert!(!out.join("grid.csv").exists());
 
-    let o = crosswind(&killed).wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "{err}");
+    runs_to_the_end(crosswind(&killed));
     assert_same_outputs(&dir.path().join("reference"), &out, 10);
     assert_nothing_temporary(&out, &tmp);
 }
@@ -384,35 +403,18 @@ fn a_sweep_killed_and_restarted_ends_as_an_uninterrupted_one() {
 #[test]
 fn a_sweep_stopped_by_sigint_records_only_what_it_finished() {
     let dir = tempfile::tempdir().unwrap();
-    let make = |name: &str| {
-        let file = spec(dir.path(), name, 5.0);
-        let mut s: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
-        s["stop"] = serde_json::json!(0.5);
-        s["jobs"] = serde_json::json!(1);
-        std::fs::write(&file, s.to_string()).unwrap();
-        file
-    };
+    let make = |name: &str| interruptible_spec(dir.path(), name, 5.0, |_| {});
     let tmp = dir.path().join("tmp");
     std::fs::create_dir(&tmp).unwrap();
     let crosswind = crosswind_in(&tmp);
     let reference = make("reference");
-    let o = crosswind(&reference).wait_with_output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    runs_to_the_end(crosswind(&reference));
 
     let stopped = make("stopped");
     let out = dir.path().join("stopped");
-    let records = || case_records(&out).len();
     let child = crosswind(&stopped);
-    let t = std::time::Instant::now();
     // The two grid cases finished: the search is under way.
-    while records() < 2 {
-        assert!(
-            t.elapsed().as_secs() < 300,
-            "no two cases finished in 300 s"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    wait_for_records(&out, 2);
     let kill = std::process::Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
@@ -425,7 +427,6 @@ fn a_sweep_stopped_by_sigint_records_only_what_it_finished() {
     assert!(!out.join("critical.csv").exists());
     assert_nothing_temporary(&out, &tmp);
 
-    let o = crosswind(&stopped).wait_with_output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    runs_to_the_end(crosswind(&stopped));
     assert_same_outputs(&dir.path().join("reference"), &out, 5);
 }
